@@ -1,0 +1,31 @@
+//! Nervi core: half-edge mesh, OBJ I/O, primitives, ECS schema, variable layout,
+//! the Constraint/Energy plugin API and the guided-projection solver.
+
+pub mod mesh;
+pub mod schema;
+pub mod solver;
+
+use bevy_app::{App, Plugin};
+
+/// Everything a plugin or an application usually needs.
+pub mod prelude {
+    pub use crate::NerviCorePlugin;
+    pub use crate::mesh::{DVec3, MeshData, MeshError, PolyMesh};
+    pub use crate::schema::{
+        Handles, Loads, Metric, Metrics, Positions, Reference, Support, Supports,
+    };
+    pub use crate::solver::{
+        Constraint, Design, DesignRef, GuidedProjectionPlugin, Layout, LayoutBuilder, NerviAppExt,
+        Rows, SolveError, SolverSettings, SolverStats, Vars, cols3, solve, spawn_design,
+        step_design,
+    };
+}
+
+/// The core plugin: solver resources and the interactive `Update` step.
+pub struct NerviCorePlugin;
+
+impl Plugin for NerviCorePlugin {
+    fn build(&self, app: &mut App) {
+        app.add_plugins(solver::GuidedProjectionPlugin);
+    }
+}

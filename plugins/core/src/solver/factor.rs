@@ -1,0 +1,248 @@
+//! Sparse Cholesky of the normal matrix (faer), with the symbolic analysis kept while the
+//! pattern is unchanged, and preconditioned conjugate gradients that reuse an older numeric
+//! factor while it still pays (the normal matrix changes little between steps).
+
+use super::normal::NormalPattern;
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{
+    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
+    factorize_symbolic_cholesky,
+};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+
+/// Fill-reducing ordering of the unknowns before factorization.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Ordering {
+    /// faer's approximate minimum degree.
+    #[default]
+    Amd,
+    /// Recursive graph bisection (see `ordering.rs`).
+    NestedDissection,
+}
+
+/// A numeric Cholesky factor LLᵀ = P N Pᵀ of the normal matrix.
+pub(crate) struct Factor {
+    symbolic: SymbolicCholesky<usize>,
+    values: Vec<f64>,
+    mem: MemBuffer,
+}
+
+/// The matrix was not numerically positive definite.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct NotPositiveDefinite;
+
+fn par() -> Par {
+    if rayon::current_num_threads() > 1 {
+        Par::rayon(0)
+    } else {
+        Par::Seq
+    }
+}
+
+impl Factor {
+    pub fn analyse(pattern: &NormalPattern, ordering: Ordering) -> Result<Self, String> {
+        let n = pattern.n;
+        // SAFETY-free: the pattern is built sorted, in bounds and without duplicates.
+        let sym =
+            SymbolicSparseColMatRef::new_checked(n, n, &pattern.col_ptr, None, &pattern.row_idx);
+        let perm;
+        let ord = match ordering {
+            Ordering::Amd => SymmetricOrdering::Amd,
+            Ordering::NestedDissection => {
+                perm = super::ordering::nested_dissection(pattern);
+                SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(&perm.0, &perm.1, n))
+            }
+        };
+        let symbolic =
+            factorize_symbolic_cholesky(sym, Side::Lower, ord, CholeskySymbolicParams::default())
+                .map_err(|e| format!("symbolic Cholesky failed: {e:?}"))?;
+        let scratch = symbolic
+            .factorize_numeric_llt_scratch::<f64>(par(), Default::default())
+            .or(symbolic.solve_in_place_scratch::<f64>(1, par()));
+        let mem = MemBuffer::try_new(scratch).map_err(|_| "out of memory for Cholesky scratch")?;
+        let values = vec![0.0; symbolic.len_val()];
+        Ok(Self {
+            symbolic,
+            values,
+            mem,
+        })
+    }
+
+    /// Non-zeros of the factor L.
+    pub fn nnz(&self) -> usize {
+        self.symbolic.len_val()
+    }
+
+    pub fn factorize(
+        &mut self,
+        pattern: &NormalPattern,
+        matrix: &[f64],
+    ) -> Result<(), NotPositiveDefinite> {
+        let n = pattern.n;
+        let sym =
+            SymbolicSparseColMatRef::new_checked(n, n, &pattern.col_ptr, None, &pattern.row_idx);
+        let a = SparseColMatRef::new(sym, matrix);
+        self.symbolic
+            .factorize_numeric_llt::<f64>(
+                &mut self.values,
+                a,
+                Side::Lower,
+                LltRegularization::default(),
+                par(),
+                MemStack::new(&mut self.mem),
+                Default::default(),
+            )
+            .map(|_| ())
+            .map_err(|_| NotPositiveDefinite)
+    }
+
+    /// Overwrites `rhs` with N⁻¹ rhs.
+    pub fn solve_in_place(&mut self, rhs: &mut [f64]) {
+        let n = rhs.len();
+        let l = LltRef::new(&self.symbolic, &self.values);
+        l.solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(rhs, n, 1),
+            par(),
+            MemStack::new(&mut self.mem),
+        );
+    }
+}
+
+/// Scratch vectors of the conjugate-gradient loop, kept between steps.
+#[derive(Debug, Default)]
+pub(crate) struct CgScratch {
+    r: Vec<f64>,
+    z: Vec<f64>,
+    p: Vec<f64>,
+    q: Vec<f64>,
+}
+
+/// Solves N y = b by conjugate gradients preconditioned with `factor` (of an earlier N),
+/// starting from `y`. Returns the iterations used, or `None` if the relative residual did not
+/// fall below `tol` within `max_iter` (then `y` holds the last iterate).
+pub(crate) fn pcg(
+    pattern: &NormalPattern,
+    matrix: &[f64],
+    factor: &mut Factor,
+    b: &[f64],
+    y: &mut [f64],
+    tol: f64,
+    max_iter: usize,
+    s: &mut CgScratch,
+) -> Option<usize> {
+    let n = b.len();
+    for v in [&mut s.r, &mut s.z, &mut s.p, &mut s.q] {
+        v.resize(n, 0.0);
+    }
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let b_norm = dot(b, b).sqrt().max(f64::MIN_POSITIVE);
+    pattern.mul(matrix, y, &mut s.q);
+    for i in 0..n {
+        s.r[i] = b[i] - s.q[i];
+    }
+    if dot(&s.r, &s.r).sqrt() <= tol * b_norm {
+        return Some(0);
+    }
+    s.z.copy_from_slice(&s.r);
+    factor.solve_in_place(&mut s.z);
+    s.p.copy_from_slice(&s.z);
+    let mut rz = dot(&s.r, &s.z);
+    for it in 1..=max_iter {
+        pattern.mul(matrix, &s.p, &mut s.q);
+        let pq = dot(&s.p, &s.q);
+        if pq <= 0.0 || !pq.is_finite() {
+            return None;
+        }
+        let alpha = rz / pq;
+        for i in 0..n {
+            y[i] += alpha * s.p[i];
+            s.r[i] -= alpha * s.q[i];
+        }
+        if dot(&s.r, &s.r).sqrt() <= tol * b_norm {
+            return Some(it);
+        }
+        s.z.copy_from_slice(&s.r);
+        factor.solve_in_place(&mut s.z);
+        let rz_new = dot(&s.r, &s.z);
+        let beta = rz_new / rz;
+        rz = rz_new;
+        for i in 0..n {
+            s.p[i] = s.z[i] + beta * s.p[i];
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::normal::{NormalPattern, RowPattern};
+    use super::*;
+
+    /// A 1D chain: rows y_i − y_{i+1} = 0 plus y_0 = 1 (weight w0), regularized.
+    fn chain(n: usize) -> (NormalPattern, Vec<f64>, Vec<f64>) {
+        let mut rows = RowPattern::default();
+        let mut w = Vec::new();
+        for i in 0..n - 1 {
+            rows.cols.extend([i as u32, i as u32 + 1]);
+            rows.ends.push(rows.cols.len() as u32);
+            w.extend([1.0, -1.0]);
+        }
+        rows.cols.push(0);
+        rows.ends.push(rows.cols.len() as u32);
+        w.push(3.0);
+        let p = NormalPattern::new(n, &rows);
+        let mut r = vec![0.0; n - 1];
+        r.push(3.0); // 3·y0 = 3
+        let mut vals = vec![0.0; p.nnz()];
+        p.fill_matrix(&w, 1e-12, &mut vals);
+        let mut b = vec![0.0; n];
+        p.fill_rhs(&w, &r, &mut b);
+        (p, vals, b)
+    }
+
+    #[test]
+    fn cholesky_solves_and_pcg_with_own_factor_converges_at_once() {
+        for ordering in [Ordering::Amd, Ordering::NestedDissection] {
+            let (p, vals, b) = chain(200);
+            let mut f = Factor::analyse(&p, ordering).unwrap();
+            f.factorize(&p, &vals).unwrap();
+            let mut y = b.clone();
+            f.solve_in_place(&mut y);
+            let mut ny = vec![0.0; y.len()];
+            p.mul(&vals, &y, &mut ny);
+            let err = ny
+                .iter()
+                .zip(&b)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(err < 1e-9, "{ordering:?}: residual {err}");
+            // All unknowns tied to y0 = 1 up to the tiny regularization.
+            assert!((y[199] - 1.0).abs() < 1e-3, "{}", y[199]);
+            let mut y2 = vec![0.0; y.len()];
+            let it = pcg(
+                &p,
+                &vals,
+                &mut f,
+                &b,
+                &mut y2,
+                1e-10,
+                5,
+                &mut CgScratch::default(),
+            );
+            assert!(matches!(it, Some(1) | Some(2)), "{it:?}");
+        }
+    }
+
+    #[test]
+    fn indefinite_matrix_is_reported() {
+        let (p, mut vals, _) = chain(10);
+        for &d in &p.diag_slot {
+            vals[d] = -1.0;
+        }
+        let mut f = Factor::analyse(&p, Ordering::Amd).unwrap();
+        assert!(f.factorize(&p, &vals).is_err());
+    }
+}

@@ -1,0 +1,271 @@
+//! The normal equations (HᵀH + ε²I) d = Hᵀr of one guided-projection step, for the increment
+//! d = y − yₖ (so r = −ωφ(xₖ): no cancellation against large unknowns, and CG's relative
+//! tolerance measures the step itself).
+//!
+//! The sparsity pattern depends only on which columns each row touches, so it is built once
+//! (sorted pairs, no hashing) together with a scatter map: for every slot of the lower
+//! triangle, the list of entry pairs (a, b) whose product lands there. Each step then fills
+//! every slot independently, in parallel, without atomics and without zeroing.
+
+use rayon::prelude::*;
+
+/// Column pattern of every row of a step, concatenated over all terms.
+#[derive(Debug, Default, Clone, PartialEq)]
+pub(crate) struct RowPattern {
+    pub cols: Vec<u32>,
+    /// End offset of each row in `cols`.
+    pub ends: Vec<u32>,
+}
+
+impl RowPattern {
+    pub fn clear(&mut self) {
+        self.cols.clear();
+        self.ends.clear();
+    }
+
+    pub fn n_rows(&self) -> usize {
+        self.ends.len()
+    }
+
+    pub fn row(&self, r: usize) -> std::ops::Range<usize> {
+        let start = if r == 0 { 0 } else { self.ends[r - 1] as usize };
+        start..self.ends[r] as usize
+    }
+}
+
+/// Lower-triangular CSC pattern of the normal matrix and the scatter map into it.
+#[derive(Debug, Clone)]
+pub(crate) struct NormalPattern {
+    pub n: usize,
+    pub col_ptr: Vec<usize>,
+    pub row_idx: Vec<usize>,
+    pub diag_slot: Vec<usize>,
+    /// Entry pairs grouped by slot: slot s sums w[a]·w[b] over pairs[pair_ptr[s]..pair_ptr[s+1]].
+    pairs: Vec<[u32; 2]>,
+    pair_ptr: Vec<u32>,
+    /// Entries grouped by column (for Hᵀr) and the row of each entry.
+    col_entries: Vec<u32>,
+    col_entry_ptr: Vec<u32>,
+    entry_row: Vec<u32>,
+    /// Slot ranges of roughly equal work for the parallel fill.
+    splits: Vec<usize>,
+}
+
+impl NormalPattern {
+    /// Builds the pattern of `n` unknowns; every diagonal slot exists (for ε²I).
+    pub fn new(n: usize, rows: &RowPattern) -> Self {
+        let nnz = rows.cols.len();
+        let mut entry_row = vec![0u32; nnz];
+        for r in 0..rows.n_rows() {
+            entry_row[rows.row(r)].fill(r as u32);
+        }
+        // (col j, row i ≥ j, a, b) for every entry pair of every row, then sort by slot.
+        let mut keyed: Vec<(u64, [u32; 2])> = Vec::new();
+        for r in 0..rows.n_rows() {
+            let range = rows.row(r);
+            for a in range.clone() {
+                for b in a..range.end {
+                    let (ca, cb) = (rows.cols[a], rows.cols[b]);
+                    let (i, j) = if ca >= cb { (ca, cb) } else { (cb, ca) };
+                    let key = ((j as u64) << 32) | i as u64;
+                    keyed.push((key, [a as u32, b as u32]));
+                    if a != b && ca == cb {
+                        // Both orders of a repeated column land on the diagonal.
+                        keyed.push((key, [b as u32, a as u32]));
+                    }
+                }
+            }
+        }
+        for j in 0..n as u64 {
+            keyed.push(((j << 32) | j, [u32::MAX, u32::MAX]));
+        }
+        keyed.par_sort_unstable_by_key(|&(k, _)| k);
+
+        let mut col_ptr = vec![0usize; n + 1];
+        let mut row_idx = Vec::new();
+        let mut pairs = Vec::with_capacity(keyed.len());
+        let mut pair_ptr = vec![0u32];
+        let mut last = u64::MAX;
+        for &(key, pair) in &keyed {
+            if key != last {
+                if last != u64::MAX {
+                    pair_ptr.push(pairs.len() as u32);
+                }
+                last = key;
+                let (j, i) = ((key >> 32) as usize, (key & 0xffff_ffff) as usize);
+                row_idx.push(i);
+                col_ptr[j + 1] += 1;
+            }
+            if pair[0] != u32::MAX {
+                pairs.push(pair);
+            }
+        }
+        pair_ptr.push(pairs.len() as u32);
+        for j in 0..n {
+            col_ptr[j + 1] += col_ptr[j];
+        }
+        let diag_slot = (0..n).map(|j| col_ptr[j]).collect(); // i = j sorts first
+
+        let mut col_entry_ptr = vec![0u32; n + 1];
+        for &c in &rows.cols {
+            col_entry_ptr[c as usize + 1] += 1;
+        }
+        for j in 0..n {
+            col_entry_ptr[j + 1] += col_entry_ptr[j];
+        }
+        let mut fill = col_entry_ptr.clone();
+        let mut col_entries = vec![0u32; nnz];
+        for (a, &c) in rows.cols.iter().enumerate() {
+            col_entries[fill[c as usize] as usize] = a as u32;
+            fill[c as usize] += 1;
+        }
+
+        let slots = row_idx.len();
+        let jobs = rayon::current_num_threads() * 8;
+        let per_job = (pairs.len() + slots).div_ceil(jobs).max(1);
+        let mut splits = vec![0];
+        let mut acc = 0;
+        for s in 0..slots {
+            acc += (pair_ptr[s + 1] - pair_ptr[s]) as usize + 1;
+            if acc >= per_job {
+                splits.push(s + 1);
+                acc = 0;
+            }
+        }
+        if *splits.last().unwrap() != slots {
+            splits.push(slots);
+        }
+        Self {
+            n,
+            col_ptr,
+            row_idx,
+            diag_slot,
+            pairs,
+            pair_ptr,
+            col_entries,
+            col_entry_ptr,
+            entry_row,
+            splits,
+        }
+    }
+
+    pub fn nnz(&self) -> usize {
+        self.row_idx.len()
+    }
+
+    /// Fills `values` (lower triangle) with HᵀH + ε²I for the weighted, scaled entries `w`.
+    pub fn fill_matrix(&self, w: &[f64], epsilon2: f64, values: &mut [f64]) {
+        assert_eq!(values.len(), self.nnz());
+        let mut parts = Vec::with_capacity(self.splits.len());
+        let mut rest = &mut *values;
+        for win in self.splits.windows(2) {
+            let (head, tail) = rest.split_at_mut(win[1] - win[0]);
+            parts.push((win[0], head));
+            rest = tail;
+        }
+        parts.into_par_iter().for_each(|(first, out)| {
+            for (k, v) in out.iter_mut().enumerate() {
+                let s = first + k;
+                let range = self.pair_ptr[s] as usize..self.pair_ptr[s + 1] as usize;
+                *v = self.pairs[range]
+                    .iter()
+                    .map(|&[a, b]| w[a as usize] * w[b as usize])
+                    .sum();
+            }
+        });
+        for &d in &self.diag_slot {
+            values[d] += epsilon2;
+        }
+    }
+
+    /// Fills `out` with Hᵀr.
+    pub fn fill_rhs(&self, w: &[f64], r: &[f64], out: &mut [f64]) {
+        out.par_iter_mut().enumerate().for_each(|(j, o)| {
+            let range = self.col_entry_ptr[j] as usize..self.col_entry_ptr[j + 1] as usize;
+            let hr: f64 = self.col_entries[range]
+                .iter()
+                .map(|&a| w[a as usize] * r[self.entry_row[a as usize] as usize])
+                .sum();
+            *o = hr;
+        });
+    }
+
+    /// y = N x for the symmetric matrix stored as its lower triangle.
+    pub fn mul(&self, values: &[f64], x: &[f64], y: &mut [f64]) {
+        y.fill(0.0);
+        for j in 0..self.n {
+            let xj = x[j];
+            let mut acc = 0.0;
+            for s in self.col_ptr[j]..self.col_ptr[j + 1] {
+                let i = self.row_idx[s];
+                let v = values[s];
+                if i == j {
+                    acc += v * xj;
+                } else {
+                    y[i] += v * xj;
+                    acc += v * x[i];
+                }
+            }
+            y[j] += acc;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Dense reference HᵀH + ε²I.
+    fn dense(n: usize, rows: &RowPattern, w: &[f64], eps2: f64) -> Vec<Vec<f64>> {
+        let mut m = vec![vec![0.0; n]; n];
+        for r in 0..rows.n_rows() {
+            let mut h = vec![0.0; n];
+            for a in rows.row(r) {
+                h[rows.cols[a] as usize] += w[a];
+            }
+            for i in 0..n {
+                for j in 0..n {
+                    m[i][j] += h[i] * h[j];
+                }
+            }
+        }
+        for (i, row) in m.iter_mut().enumerate() {
+            row[i] += eps2;
+        }
+        m
+    }
+
+    #[test]
+    fn matches_dense_normal_matrix_with_repeated_columns() {
+        let rows = RowPattern {
+            cols: vec![0, 2, 3, 1, 1, 4, 4, 0, 2],
+            ends: vec![3, 5, 6, 9],
+        };
+        let w = [1.0, -2.0, 0.5, 3.0, 1.5, 2.0, -1.0, 0.25, 4.0];
+        let n = 6; // column 5 touched by no row: only ε² on its diagonal
+        let p = NormalPattern::new(n, &rows);
+        let mut vals = vec![f64::NAN; p.nnz()];
+        p.fill_matrix(&w, 0.01, &mut vals);
+        let d = dense(n, &rows, &w, 0.01);
+        for j in 0..n {
+            for s in p.col_ptr[j]..p.col_ptr[j + 1] {
+                let i = p.row_idx[s];
+                assert!(i >= j);
+                assert!((vals[s] - d[i][j]).abs() < 1e-12, "({i},{j})");
+            }
+        }
+        let x = [1.0, -1.0, 2.0, 0.5, 3.0, -2.0];
+        let mut y = [0.0; 6];
+        p.mul(&vals, &x, &mut y);
+        for i in 0..n {
+            let e: f64 = (0..n).map(|j| d[i][j] * x[j]).sum();
+            assert!((y[i] - e).abs() < 1e-12);
+        }
+        let r = [1.0, 2.0, -1.0, 0.5];
+        let mut b = [0.0; 6];
+        p.fill_rhs(&w, &r, &mut b);
+        // column 1: entries 3 and 4 (row 1, r=2): (3 + 1.5)·2
+        assert!((b[1] - 9.0).abs() < 1e-12);
+        assert_eq!(b[5], 0.0);
+    }
+}

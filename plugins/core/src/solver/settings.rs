@@ -1,0 +1,104 @@
+//! Solver settings and statistics components.
+
+use super::factor::Ordering;
+use super::term::TermKind;
+use bevy_ecs::prelude::*;
+
+/// Guided-projection settings (thesis eq. 4.6). A resource holds the defaults; a component of
+/// the same type on a design overrides them for that design.
+/// (In bevy 0.19 a `Resource` is also a `Component`.)
+#[derive(Resource, Debug, Clone, PartialEq)]
+pub struct SolverSettings {
+    /// ε: weight of the regularizer ‖y − yₖ‖² (unknowns in units of the mean edge length).
+    pub epsilon: f64,
+    /// δ: global factor on every energy's weight (fairness, targets).
+    pub delta: f64,
+    /// Iteration limit of a headless solve.
+    pub max_iterations: usize,
+    /// Steps per frame in the interactive loop.
+    pub steps_per_frame: usize,
+    /// Converged when every constraint row's |φ| (dimensionless) is below this …
+    pub tolerance: f64,
+    /// … and the step's largest change of a scaled unknown is below this.
+    pub step_tolerance: f64,
+    /// Reuse the last numeric factor as a CG preconditioner while that converges quickly.
+    pub reuse_factorization: bool,
+    /// Relative residual at which preconditioned CG stops.
+    pub cg_tolerance: f64,
+    /// CG iterations after which a fresh factorization is cheaper.
+    pub cg_max_iterations: usize,
+    pub ordering: Ordering,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        Self {
+            epsilon: 1e-3,
+            delta: 1.0,
+            max_iterations: 50,
+            steps_per_frame: 1,
+            tolerance: 1e-6,
+            step_tolerance: 1e-6,
+            reuse_factorization: true,
+            cg_tolerance: 1e-9,
+            cg_max_iterations: 12,
+            ordering: Ordering::Amd,
+        }
+    }
+}
+
+/// Residual of one term at the start of the last step (dimensionless, weight not applied).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TermResidual {
+    pub name: &'static str,
+    pub kind: TermKind,
+    pub rows: usize,
+    pub rms: f64,
+    pub max: f64,
+}
+
+/// Wall-clock milliseconds of the parts of one step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepTimings {
+    pub rows_ms: f64,
+    pub assembly_ms: f64,
+    /// Symbolic analysis (only when the pattern changed).
+    pub symbolic_ms: f64,
+    pub factor_ms: f64,
+    pub solve_ms: f64,
+    pub metrics_ms: f64,
+    pub step_ms: f64,
+}
+
+/// What the solver did, for the UI, the CLI and the benchmarks.
+#[derive(Component, Debug, Clone, PartialEq, Default)]
+pub struct SolverStats {
+    pub iterations: usize,
+    pub converged: bool,
+    pub variables: usize,
+    pub rows: usize,
+    pub normal_nnz: usize,
+    pub factor_nnz: usize,
+    /// ε in use (raised above the setting when a factorization was not positive definite).
+    pub epsilon: f64,
+    pub epsilon_raises: usize,
+    pub factorizations: usize,
+    pub symbolic_analyses: usize,
+    /// Whether the last step refactored (false: solved by CG on an older factor).
+    pub refactored: bool,
+    pub cg_iterations: usize,
+    /// Largest change of a scaled unknown in the last step.
+    pub step_size: f64,
+    pub last: StepTimings,
+    pub terms: Vec<TermResidual>,
+    /// RMS residual of every term per iteration (for convergence plots), in `terms` order.
+    pub history: Vec<Vec<f64>>,
+    pub last_error: Option<String>,
+}
+
+/// Marks an entity as a design the solver works on; `running` drives the interactive loop.
+#[derive(Component, Debug, Clone, PartialEq, Default)]
+pub struct Design {
+    pub name: String,
+    pub running: bool,
+}

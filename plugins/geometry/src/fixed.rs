@@ -1,0 +1,151 @@
+//! Fixed vertices (supports) and handle targets: linear rows (v − target)/L = 0 per coordinate.
+
+use crate::HARD_WEIGHT;
+use bevy_ecs::prelude::*;
+use nervi_core::mesh::DVec3;
+use nervi_core::prelude::*;
+
+/// Holds every `Support::Fixed` vertex at its initial position. Its effective weight is
+/// `HARD_WEIGHT × weight` (see [`HARD_WEIGHT`]).
+#[derive(Component, Debug, Clone, PartialEq)]
+pub struct FixedVertices {
+    pub weight: f64,
+}
+
+impl Default for FixedVertices {
+    fn default() -> Self {
+        Self { weight: 1.0 }
+    }
+}
+
+/// Pulls each vertex of the design's `Handles` to its target (weight as given: a drag is a
+/// wish, not a support).
+#[derive(Component, Debug, Clone, PartialEq)]
+pub struct HandleTargets {
+    pub weight: f64,
+}
+
+impl Default for HandleTargets {
+    fn default() -> Self {
+        Self { weight: 1.0 }
+    }
+}
+
+fn push_targets(x: &Vars, inv_l: f64, targets: impl Iterator<Item = (usize, DVec3)>, out: &mut Rows) {
+    for (v, t) in targets {
+        let c = x.position_cols(v);
+        for k in 0..3 {
+            out.push_linear(x.x, &[(c[k], inv_l)], t[k] * inv_l);
+        }
+    }
+}
+
+fn max_distance_mm(x: &Vars, targets: impl Iterator<Item = (usize, DVec3)>) -> Option<f64> {
+    targets
+        .map(|(v, t)| 1e3 * (x.position(v) - t).length())
+        .reduce(f64::max)
+}
+
+impl Constraint for FixedVertices {
+    const NAME: &'static str = "fixed";
+
+    fn weight(&self) -> f64 {
+        HARD_WEIGHT * self.weight
+    }
+
+    fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows) {
+        if let Some(s) = design.supports() {
+            let targets = s.fixed().map(|v| (v, design.initial[v]));
+            push_targets(x, 1.0 / design.length_scale, targets, out);
+        }
+    }
+
+    fn metrics(&self, design: &DesignRef, x: &Vars, out: &mut Metrics) {
+        if let Some(s) = design.supports() {
+            if let Some(d) = max_distance_mm(x, s.fixed().map(|v| (v, design.initial[v]))) {
+                out.push(Self::NAME, "fixed_max_mm", "max support displacement", d, "mm");
+            }
+        }
+    }
+}
+
+impl Constraint for HandleTargets {
+    const NAME: &'static str = "handles";
+
+    fn weight(&self) -> f64 {
+        self.weight
+    }
+
+    fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows) {
+        if let Some(h) = design.handles() {
+            push_targets(x, 1.0 / design.length_scale, h.0.iter().copied(), out);
+        }
+    }
+
+    fn metrics(&self, design: &DesignRef, x: &Vars, out: &mut Metrics) {
+        if let Some(h) = design.handles() {
+            if let Some(d) = max_distance_mm(x, h.0.iter().copied()) {
+                out.push(Self::NAME, "handles_max_mm", "max handle distance", d, "mm");
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil::*;
+    use crate::Fairness;
+    use nervi_core::mesh::primitives::quad_grid;
+    use nervi_core::solver::fd::{FdOptions, check_constraint};
+
+    #[test]
+    fn jacobians_match_finite_differences() {
+        let g = quad_grid(3, 3, 3.0, 3.0);
+        let mut s = Supports::free(16);
+        s.0[0] = Support::Fixed;
+        s.0[5] = Support::Fixed;
+        let (mut app, e) = app_with_design(g);
+        app.world_mut().entity_mut(e).insert((
+            s,
+            FixedVertices::default(),
+            Handles(vec![(10, DVec3::new(0.1, 0.2, 1.0))]),
+            HandleTargets::default(),
+        ));
+        let r = check_constraint::<FixedVertices>(app.world(), e, FdOptions::default());
+        assert_eq!(r.rows, 6);
+        r.assert_ok(1e-8);
+        let r = check_constraint::<HandleTargets>(app.world(), e, FdOptions::default());
+        assert_eq!(r.rows, 3);
+        r.assert_ok(1e-8);
+    }
+
+    #[test]
+    fn dragged_vertex_reaches_target_while_supports_hold() {
+        // Flat 6×6 grid, boundary fixed, centre vertex dragged 1 m up, fairness spreads it.
+        let g = quad_grid(6, 6, 6.0, 6.0);
+        let n = g.positions.len();
+        let mut s = Supports::free(n);
+        for v in g.mesh.boundary_vertices() {
+            s.0[v] = Support::Fixed;
+        }
+        let centre = 3 + 3 * 7;
+        let target = g.positions[centre] + DVec3::Z;
+        let (mut app, e) = app_with_design(g);
+        app.world_mut().entity_mut(e).insert((
+            s,
+            FixedVertices::default(),
+            Handles(vec![(centre, target)]),
+            HandleTargets { weight: 10.0 },
+            Fairness { weight: 0.1 },
+        ));
+        run(&mut app, e, 10);
+        let m = app.world().get::<Metrics>(e).unwrap();
+        assert!(m.get("fixed_max_mm").unwrap() < 1.0, "{:?}", m);
+        assert!(m.get("handles_max_mm").unwrap() < 10.0, "{:?}", m);
+        let p = positions(&app, e);
+        // Neighbours of the centre were lifted by fairness, but less than the centre.
+        let nb = p[centre + 1].z;
+        assert!(nb > 0.2 && nb < 0.99, "{nb}");
+    }
+}

@@ -1,0 +1,202 @@
+//! Planar faces (DESIGN §4): an auxiliary unit normal nf per face with nf·(vₖ₊₁ − vₖ) = 0 on
+//! every edge of the face and nf·nf = 1 — quadratic equations, as guided projection wants.
+//! Triangles are planar by construction and get no rows.
+
+use bevy_ecs::prelude::*;
+use nervi_core::mesh::{DVec3, PolyMesh};
+use nervi_core::prelude::*;
+use nervi_core::solver::{Block, cols3};
+
+/// Name of the shared block of per-face unit normals.
+pub const FACE_NORMALS: &str = "face_normals";
+
+#[derive(Component, Debug, Clone, PartialEq)]
+pub struct Planarity {
+    pub weight: f64,
+}
+
+impl Default for Planarity {
+    fn default() -> Self {
+        Self { weight: 1.0 }
+    }
+}
+
+/// Planarity error of a face in %: for a quad the distance between its diagonals over their
+/// mean length (thesis criterion, max < 2 %); for larger faces the largest distance of a
+/// vertex from the plane through the centroid normal to the face's vector area, over the mean
+/// diagonal (vertex to the opposite vertex). Triangles: 0.
+pub fn planarity_error_pct(mesh: &PolyMesh, p: &[DVec3], f: usize) -> f64 {
+    let face = mesh.face(f);
+    match face.len() {
+        3 => 0.0,
+        4 => {
+            let [a, b, c, d] = [p[face[0]], p[face[1]], p[face[2]], p[face[3]]];
+            let (d1, d2) = (c - a, d - b);
+            let mean = 0.5 * (d1.length() + d2.length());
+            let cross = d1.cross(d2);
+            let dist = if cross.length() > 1e-12 * mean * mean {
+                (b - a).dot(cross).abs() / cross.length()
+            } else {
+                (b - a).cross(d1).length() / d1.length().max(f64::MIN_POSITIVE)
+            };
+            100.0 * dist / mean
+        }
+        k => {
+            let n = mesh.face_normal(p, f);
+            let c = mesh.face_centroid(p, f);
+            let dev = face.iter().map(|&v| (p[v] - c).dot(n).abs()).fold(0.0, f64::max);
+            let diag: f64 = (0..k)
+                .map(|i| (p[face[i]] - p[face[(i + k / 2) % k]]).length())
+                .sum::<f64>()
+                / k as f64;
+            100.0 * dev / diag
+        }
+    }
+}
+
+/// Max and mean planarity error (%) over the non-triangular faces.
+pub fn planarity_stats(mesh: &PolyMesh, p: &[DVec3]) -> Option<(f64, f64)> {
+    let errs: Vec<f64> = (0..mesh.n_faces())
+        .filter(|&f| mesh.face_degree(f) > 3)
+        .map(|f| planarity_error_pct(mesh, p, f))
+        .collect();
+    if errs.is_empty() {
+        return None;
+    }
+    let max = errs.iter().copied().fold(0.0, f64::max);
+    Some((max, errs.iter().sum::<f64>() / errs.len() as f64))
+}
+
+/// Declares the shared face-normal block (also used by other constraints).
+pub fn declare_face_normals(mesh: &PolyMesh, layout: &mut LayoutBuilder) {
+    layout.add(FACE_NORMALS, mesh.n_faces(), 3, 1.0);
+}
+
+/// Sets the face normals to the unit normals of the current faces.
+pub fn init_face_normals(design: &DesignRef, layout: &Layout, x: &mut [f64]) {
+    let b: &Block = layout.block(FACE_NORMALS).expect("face normals declared");
+    for f in 0..design.mesh.n_faces() {
+        let n = design.mesh.face_normal(design.initial, f);
+        x[b.col(f, 0)..b.col(f, 0) + 3].copy_from_slice(&n.to_array());
+    }
+}
+
+impl Constraint for Planarity {
+    const NAME: &'static str = "planarity";
+
+    fn weight(&self) -> f64 {
+        self.weight
+    }
+
+    fn variables(&self, design: &DesignRef, layout: &mut LayoutBuilder) {
+        declare_face_normals(design.mesh, layout);
+    }
+
+    fn initialize(&self, design: &DesignRef, layout: &Layout, x: &mut [f64]) {
+        init_face_normals(design, layout, x);
+    }
+
+    fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows) {
+        let mesh = design.mesh;
+        let nb = x.block(FACE_NORMALS);
+        let inv_l = 1.0 / design.length_scale;
+        out.par_fill(mesh.n_faces(), |f, out| {
+            let face = mesh.face(f);
+            if face.len() < 4 {
+                return;
+            }
+            let n = x.vec3(nb, f);
+            let nc = cols3(nb, f);
+            for k in 0..face.len() {
+                let (i, j) = (face[k], face[(k + 1) % face.len()]);
+                let e = (x.position(j) - x.position(i)) * inv_l;
+                let (ci, cj) = (x.position_cols(i), x.position_cols(j));
+                let g = n * inv_l;
+                out.push(
+                    &[
+                        (nc[0], e.x),
+                        (nc[1], e.y),
+                        (nc[2], e.z),
+                        (cj[0], g.x),
+                        (cj[1], g.y),
+                        (cj[2], g.z),
+                        (ci[0], -g.x),
+                        (ci[1], -g.y),
+                        (ci[2], -g.z),
+                    ],
+                    n.dot(e),
+                );
+            }
+            out.push(
+                &[(nc[0], 2.0 * n.x), (nc[1], 2.0 * n.y), (nc[2], 2.0 * n.z)],
+                n.length_squared() - 1.0,
+            );
+        });
+    }
+
+    fn metrics(&self, design: &DesignRef, x: &Vars, out: &mut Metrics) {
+        if let Some((max, mean)) = planarity_stats(design.mesh, &x.positions()) {
+            out.push(Self::NAME, "planarity_max_pct", "max planarity error", max, "%");
+            out.push(Self::NAME, "planarity_mean_pct", "mean planarity error", mean, "%");
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil::*;
+    use crate::FixedVertices;
+    use nervi_core::mesh::primitives::{noisy_quad_dome, quad_grid};
+    use nervi_core::solver::fd::{FdOptions, check_constraint};
+
+    #[test]
+    fn diagonal_distance_of_a_lifted_corner_matches_hand_value() {
+        // Unit square with one corner lifted by h: diagonals (0,0,0)-(1,1,0) and (1,0,0)-(0,1,h)
+        // are at distance h/2·… computed by hand: |(b−a)·(d1×d2)|/|d1×d2|.
+        let mut g = quad_grid(1, 1, 1.0, 1.0);
+        g.positions[3].z = 0.1; // vertex (i=1, j=1)
+        let d1 = DVec3::new(1.0, 1.0, 0.1);
+        let d2 = DVec3::new(-1.0, 1.0, 0.0);
+        let c = d1.cross(d2);
+        let dist = DVec3::new(1.0, 0.0, 0.0).dot(c).abs() / c.length();
+        let mean = 0.5 * (d1.length() + d2.length());
+        let e = planarity_error_pct(&g.mesh, &g.positions, 0);
+        assert!((e - 100.0 * dist / mean).abs() < 1e-12, "{e}");
+        assert!((e - 3.5223).abs() < 1e-3, "{e}");
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let data = noisy_quad_dome(4, 10.0, 3);
+        let (mut app, e) = app_with_design(data);
+        app.world_mut().entity_mut(e).insert(Planarity { weight: 1.0 });
+        let r = check_constraint::<Planarity>(app.world(), e, FdOptions::default());
+        assert!(r.max_residual > 1e-3);
+        r.assert_ok(1e-6);
+    }
+
+    /// Planarity alone (boundary fixed) is solved to round-off in a few Gauss–Newton-like
+    /// steps. Staying close to the input needs `Closeness`: see closeness.rs for that test.
+    #[test]
+    fn noisy_dome_planarity_converges_fast() {
+        let data = noisy_quad_dome(24, 20.0, 11);
+        let mut supports = Supports::free(data.positions.len());
+        for v in data.mesh.boundary_vertices() {
+            supports.0[v] = Support::Fixed;
+        }
+        let (initial_max, _) = planarity_stats(&data.mesh, &data.positions).unwrap();
+        assert!(initial_max > 2.0, "input should be far from planar: {initial_max}");
+        let (mut app, e) = app_with_design(data);
+        app.world_mut().entity_mut(e).insert((
+            supports,
+            Planarity { weight: 1.0 },
+            FixedVertices::default(),
+        ));
+        let stats = run(&mut app, e, 8);
+        let m = app.world().get::<Metrics>(e).unwrap();
+        let max = m.get("planarity_max_pct").unwrap();
+        assert!(max < 1e-6, "max planarity {max}% after {} steps", stats.iterations);
+        assert!(m.get("fixed_max_mm").unwrap() < 1e-3);
+    }
+}
