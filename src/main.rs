@@ -1,1 +1,181 @@
-fn main() {}
+//! The `nervi` command line: `solve` (headless form-finding) and `bench` (JSON timings).
+
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use nervi::bench::{GpBench, run_gp};
+use nervi::report::{metrics_table, solve_json};
+use nervi::scene::{Scene, parse_constraint_list, parse_ordering};
+use nervi_core::mesh::obj::{read_obj, write_obj};
+use nervi_core::prelude::*;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(name = "nervi", version, about = "Form-finding of freeform glass-and-steel gridshells")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Solve a scene (TOML) or a mesh (OBJ) headless and report the metrics.
+    Solve {
+        /// Scene file (.toml) or mesh (.obj).
+        input: PathBuf,
+        /// Write the resulting mesh (OBJ).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Write the metrics as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Maximum number of iterations (default: the scene's, else 50).
+        #[arg(long)]
+        iterations: Option<usize>,
+        /// For an OBJ input: constraints to apply, e.g. planarity,fairness,closeness.
+        #[arg(long)]
+        constraints: Option<String>,
+        /// Weights, e.g. planarity=1,fairness=0.01.
+        #[arg(long)]
+        weights: Option<String>,
+    },
+    /// Benchmarks; each prints JSON lines.
+    Bench {
+        #[command(subcommand)]
+        what: Bench,
+    },
+}
+
+#[derive(Subcommand)]
+enum Bench {
+    /// Guided-projection steps on the noisy N×N quad dome.
+    Gp {
+        #[arg(long, default_value_t = 40)]
+        grid: usize,
+        #[arg(long, default_value_t = 20)]
+        iterations: usize,
+        #[arg(long, default_value = "planarity,fairness")]
+        constraints: String,
+        #[arg(long)]
+        weights: Option<String>,
+        /// Refactor every step instead of reusing the factor as a CG preconditioner.
+        #[arg(long)]
+        no_reuse: bool,
+        /// amd or nested_dissection.
+        #[arg(long, default_value = "amd")]
+        ordering: String,
+    },
+}
+
+fn main() -> ExitCode {
+    // A bug must still end in one line, not a backtrace.
+    std::panic::set_hook(Box::new(|info| {
+        eprintln!("nervi: internal error: {info}");
+    }));
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("nervi: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<(), String> {
+    match cli.command {
+        Command::Solve {
+            input,
+            out,
+            json,
+            iterations,
+            constraints,
+            weights,
+        } => solve(&input, out.as_deref(), json.as_deref(), iterations, constraints, weights),
+        Command::Bench {
+            what:
+                Bench::Gp {
+                    grid,
+                    iterations,
+                    constraints,
+                    weights,
+                    no_reuse,
+                    ordering,
+                },
+        } => {
+            if grid == 0 || iterations == 0 {
+                return Err("--grid and --iterations must be positive".into());
+            }
+            let b = GpBench {
+                grid,
+                iterations,
+                constraints: parse_constraint_list(&constraints, weights.as_deref())?,
+                reuse: !no_reuse,
+                ordering: parse_ordering(&ordering)?,
+            };
+            run_gp(&b, |v| println!("{v}"))
+        }
+    }
+}
+
+fn load(input: &Path, constraints: Option<String>, weights: Option<String>) -> Result<Scene, String> {
+    let ext = input.extension().and_then(|e| e.to_str()).unwrap_or("");
+    match ext {
+        "toml" => {
+            if constraints.is_some() || weights.is_some() {
+                return Err("--constraints/--weights apply to OBJ input; a scene lists its own".into());
+            }
+            Scene::load(input).map_err(|e| e.to_string())
+        }
+        "obj" => {
+            let list = constraints.ok_or("an OBJ input needs --constraints, e.g. --constraints planarity,fairness,closeness")?;
+            let data = read_obj(input).map_err(|e| e.to_string())?;
+            let name = input.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            Scene::from_mesh(&name, data, parse_constraint_list(&list, weights.as_deref())?)
+        }
+        _ => Err(format!("{}: expected a .toml scene or an .obj mesh", input.display())),
+    }
+}
+
+fn solve(
+    input: &Path,
+    out: Option<&Path>,
+    json: Option<&Path>,
+    iterations: Option<usize>,
+    constraints: Option<String>,
+    weights: Option<String>,
+) -> Result<(), String> {
+    let scene = load(input, constraints, weights)?;
+    if scene.constraints.is_empty() {
+        return Err(format!("{}: no constraints to solve", input.display()));
+    }
+    let max_iterations = iterations.unwrap_or(scene.settings.max_iterations);
+    let mut app = nervi::headless_app();
+    let world = app.world_mut();
+    let e = scene.spawn(world);
+    let bar = ProgressBar::new(max_iterations as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} steps  {msg}")
+            .map_err(|e| e.to_string())?,
+    );
+    let start = Instant::now();
+    let result = nervi_core::solver::solve(world, e, max_iterations, |r| {
+        bar.set_position(r.iteration as u64);
+        bar.set_message(format!("residual {:.2e}, step {:.2e}", r.max_residual, r.step_size));
+    });
+    bar.finish_and_clear();
+    let stats = result.map_err(|e| format!("solver failed: {e}"))?;
+    let seconds = start.elapsed().as_secs_f64();
+    let metrics = world.get::<Metrics>(e).cloned().unwrap_or_default();
+    print!("{}", metrics_table(&stats, &metrics));
+    if let Some(path) = out {
+        let p = &world.get::<Positions>(e).expect("design has positions").0;
+        write_obj(path, &scene.data.mesh, p).map_err(|e| e.to_string())?;
+    }
+    if let Some(path) = json {
+        let v = solve_json(&stats, &metrics, seconds);
+        std::fs::write(path, format!("{v:#}\n"))
+            .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+    }
+    Ok(())
+}

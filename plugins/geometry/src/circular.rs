@@ -1,0 +1,228 @@
+//! Circular faces (thesis §2.1.3, DESIGN §4): every face has a circumcircle, so the mesh has a
+//! vertex offset (Martin et al.). Per face an auxiliary centre cᶠ and squared radius ρᶠ with
+//!
+//! - |vᵢ − cᶠ|² − ρᶠ = 0 for every vertex (the vertices lie on a sphere),
+//! - nᶠ·(v₁₊ₖ − vₖ) = 0 and nᶠ·nᶠ = 1 (planarity, with the shared face normals),
+//! - nᶠ·(cᶠ − v₀) = 0 (the centre lies in the face plane),
+//!
+//! all quadratic. Sphere ∩ plane is the circle; the last row removes the freedom of cᶠ to slide
+//! along the circle's axis. The planarity rows are the same as [`crate::Planarity`]'s, so that
+//! Circularity works alone; with Planarity present they only weight planarity a little more.
+//! Triangles are always circular and get no rows.
+
+use crate::planarity::{FACE_NORMALS, declare_face_normals, init_face_normals};
+use bevy_ecs::prelude::*;
+use nervi_core::mesh::{DVec3, PolyMesh};
+use nervi_core::prelude::*;
+use nervi_core::solver::{Block, RowSink, cols3};
+
+/// Block of circle centres, 3 per face (unused for triangles).
+pub const FACE_CIRCLE_CENTRES: &str = "face_circle_centres";
+/// Block of squared circle radii, 1 per face.
+pub const FACE_CIRCLE_RADII2: &str = "face_circle_radii2";
+
+#[derive(Component, Debug, Clone, PartialEq)]
+pub struct Circularity {
+    pub weight: f64,
+}
+
+impl Default for Circularity {
+    fn default() -> Self {
+        Self { weight: 1.0 }
+    }
+}
+
+/// Least-squares circle of a polygon: centre and squared radius. The plane is the best-fit one
+/// (Newell normal through the centroid); in it the algebraic (Kåsa) fit minimises
+/// Σ (|pᵢ − c|² − r²)², which is linear and exact for cocircular points. The squared radius
+/// is the mean squared 3D distance to the centre. `None` for degenerate (collinear) polygons.
+pub fn fit_circle(points: &[DVec3]) -> Option<(DVec3, f64)> {
+    let k = points.len();
+    if k < 3 {
+        return None;
+    }
+    let o = points.iter().sum::<DVec3>() / k as f64;
+    let normal: DVec3 = (0..k)
+        .map(|i| (points[i] - o).cross(points[(i + 1) % k] - o))
+        .sum();
+    let (u, w) = normal.try_normalize()?.any_orthonormal_pair();
+    // In-plane coordinates around the centroid: Σx = Σy = 0, so the fit reduces to 2 × 2.
+    let (mut sxx, mut sxy, mut syy, mut bx, mut by) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for p in points {
+        let (x, y) = ((*p - o).dot(u), (*p - o).dot(w));
+        let r2 = x * x + y * y;
+        (sxx, sxy, syy) = (sxx + x * x, sxy + x * y, syy + y * y);
+        (bx, by) = (bx + x * r2, by + y * r2);
+    }
+    let det = sxx * syy - sxy * sxy;
+    if !(det > 1e-12 * (sxx + syy).powi(2)) {
+        return None;
+    }
+    // x² + y² + Dx + Ey + F = 0 with centre (−D/2, −E/2): solve [sxx sxy; sxy syy]·(D, E) = −b.
+    let d = -(syy * bx - sxy * by) / det;
+    let e = -(sxx * by - sxy * bx) / det;
+    let centre = o - 0.5 * (d * u + e * w);
+    let r2 = points.iter().map(|p| p.distance_squared(centre)).sum::<f64>() / k as f64;
+    Some((centre, r2))
+}
+
+/// Circularity error of a face in %: (max − min distance of its vertices from the least-squares
+/// circle centre, see [`fit_circle`]) over the face's mean edge length. `None` for triangles
+/// and degenerate faces.
+pub fn circularity_error_pct(mesh: &PolyMesh, p: &[DVec3], f: usize) -> Option<f64> {
+    let face = mesh.face(f);
+    if face.len() < 4 {
+        return None;
+    }
+    let pts: Vec<DVec3> = face.iter().map(|&v| p[v]).collect();
+    let (c, _) = fit_circle(&pts)?;
+    let (lo, hi) = pts
+        .iter()
+        .map(|q| q.distance(c))
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), d| (lo.min(d), hi.max(d)));
+    let k = pts.len();
+    let mean_edge = (0..k).map(|i| pts[i].distance(pts[(i + 1) % k])).sum::<f64>() / k as f64;
+    (mean_edge > 0.0).then(|| 100.0 * (hi - lo) / mean_edge)
+}
+
+/// Max and mean circularity error (%) over the non-triangular, non-degenerate faces.
+pub fn circularity_stats(mesh: &PolyMesh, p: &[DVec3]) -> Option<(f64, f64)> {
+    let errs: Vec<f64> = (0..mesh.n_faces())
+        .filter_map(|f| circularity_error_pct(mesh, p, f))
+        .collect();
+    if errs.is_empty() {
+        return None;
+    }
+    let max = errs.iter().copied().fold(0.0, f64::max);
+    Some((max, errs.iter().sum::<f64>() / errs.len() as f64))
+}
+
+/// Planarity rows of face `f` exactly as [`crate::Planarity`] writes them: nᶠ·(vₖ₊₁ − vₖ)/L = 0
+/// per edge and nᶠ·nᶠ − 1 = 0 (shared by Circularity and Conical, which imply planar faces).
+pub(crate) fn push_face_plane_rows(x: &Vars, nb: &Block, f: usize, inv_l: f64, out: &mut RowSink, face: &[usize]) {
+    let n = x.vec3(nb, f);
+    let nc = cols3(nb, f);
+    let g = n * inv_l;
+    for k in 0..face.len() {
+        let (i, j) = (face[k], face[(k + 1) % face.len()]);
+        let e = (x.position(j) - x.position(i)) * inv_l;
+        let (ci, cj) = (x.position_cols(i), x.position_cols(j));
+        out.push(
+            &[
+                (nc[0], e.x),
+                (nc[1], e.y),
+                (nc[2], e.z),
+                (cj[0], g.x),
+                (cj[1], g.y),
+                (cj[2], g.z),
+                (ci[0], -g.x),
+                (ci[1], -g.y),
+                (ci[2], -g.z),
+            ],
+            n.dot(e),
+        );
+    }
+    out.push(
+        &[(nc[0], 2.0 * n.x), (nc[1], 2.0 * n.y), (nc[2], 2.0 * n.z)],
+        n.length_squared() - 1.0,
+    );
+}
+
+impl Constraint for Circularity {
+    const NAME: &'static str = "circular";
+
+    fn weight(&self) -> f64 {
+        self.weight
+    }
+
+    fn variables(&self, design: &DesignRef, layout: &mut LayoutBuilder) {
+        let (nf, l) = (design.mesh.n_faces(), design.length_scale);
+        declare_face_normals(design.mesh, layout);
+        layout.add(FACE_CIRCLE_CENTRES, nf, 3, l);
+        layout.add(FACE_CIRCLE_RADII2, nf, 1, l * l);
+    }
+
+    fn initialize(&self, design: &DesignRef, layout: &Layout, x: &mut [f64]) {
+        init_face_normals(design, layout, x);
+        let (cb, rb) = (
+            layout.block(FACE_CIRCLE_CENTRES).expect("declared"),
+            layout.block(FACE_CIRCLE_RADII2).expect("declared"),
+        );
+        let mesh = design.mesh;
+        for f in 0..mesh.n_faces() {
+            let pts: Vec<DVec3> = mesh.face(f).iter().map(|&v| design.initial[v]).collect();
+            // Degenerate faces start from the centroid; the rows pull them apart or not.
+            let (c, r2) = fit_circle(&pts).unwrap_or_else(|| {
+                let c = mesh.face_centroid(design.initial, f);
+                let r2 = pts.iter().map(|p| p.distance_squared(c)).sum::<f64>() / pts.len() as f64;
+                (c, r2)
+            });
+            x[cb.col(f, 0)..cb.col(f, 0) + 3].copy_from_slice(&c.to_array());
+            x[rb.col(f, 0)] = r2;
+        }
+    }
+
+    fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows) {
+        let mesh = design.mesh;
+        let (nb, cb, rb) = (
+            x.block(FACE_NORMALS),
+            x.block(FACE_CIRCLE_CENTRES),
+            x.block(FACE_CIRCLE_RADII2),
+        );
+        let inv_l = 1.0 / design.length_scale;
+        let inv_l2 = inv_l * inv_l;
+        out.par_fill(mesh.n_faces(), |f, out| {
+            let face = mesh.face(f);
+            if face.len() < 4 {
+                return;
+            }
+            push_face_plane_rows(x, nb, f, inv_l, out, face);
+            let (c, cc) = (x.vec3(cb, f), cols3(cb, f));
+            let rc = rb.col(f, 0);
+            // Sphere rows (|vᵢ − c|² − ρ)/L².
+            for &v in face {
+                let d = x.position(v) - c;
+                let g = d * (2.0 * inv_l2);
+                let pc = x.position_cols(v);
+                out.push(
+                    &[
+                        (pc[0], g.x),
+                        (pc[1], g.y),
+                        (pc[2], g.z),
+                        (cc[0], -g.x),
+                        (cc[1], -g.y),
+                        (cc[2], -g.z),
+                        (rc, -inv_l2),
+                    ],
+                    (d.length_squared() - x.x[rc]) * inv_l2,
+                );
+            }
+            // Centre in the face plane: n·(c − v₀)/L.
+            let (n, nc) = (x.vec3(nb, f), cols3(nb, f));
+            let d = (c - x.position(face[0])) * inv_l;
+            let g = n * inv_l;
+            let p0 = x.position_cols(face[0]);
+            out.push(
+                &[
+                    (nc[0], d.x),
+                    (nc[1], d.y),
+                    (nc[2], d.z),
+                    (cc[0], g.x),
+                    (cc[1], g.y),
+                    (cc[2], g.z),
+                    (p0[0], -g.x),
+                    (p0[1], -g.y),
+                    (p0[2], -g.z),
+                ],
+                n.dot(d),
+            );
+        });
+    }
+
+    fn metrics(&self, design: &DesignRef, x: &Vars, out: &mut Metrics) {
+        if let Some((max, mean)) = circularity_stats(design.mesh, &x.positions()) {
+            out.push(Self::NAME, "circular_max_pct", "max circularity error", max, "%");
+            out.push(Self::NAME, "circular_mean_pct", "mean circularity error", mean, "%");
+        }
+    }
+}

@@ -105,6 +105,16 @@ impl GuidedProjection {
         &self.x
     }
 
+    /// Times one numeric factorization of the last assembled normal matrix (for benchmarks:
+    /// the floor a step is compared with). `None` before the first step.
+    pub fn time_factorization(&mut self) -> Option<f64> {
+        let (normal, factor) = (self.normal.as_ref()?, self.factor.as_mut()?);
+        let t = Instant::now();
+        factor.factorize(normal, &self.matrix).ok()?;
+        self.numeric_valid = true;
+        Some(ms(t))
+    }
+
     /// Forget the layout and factorizations (next step rebuilds them from the components).
     pub fn reset(&mut self) {
         *self = Self::default();

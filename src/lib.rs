@@ -1,0 +1,33 @@
+//! Nervi: form-finding of freeform glass-and-steel gridshells (Pellis's thesis pipeline).
+//! This crate is the application: the plugin group, scene files, the headless solve and the
+//! benchmarks behind the `nervi` binary.
+
+pub mod bench;
+pub mod report;
+pub mod scene;
+
+use bevy_app::{PluginGroup, PluginGroupBuilder};
+
+/// Every Nervi plugin that runs headless.
+pub struct NerviPlugins;
+
+impl PluginGroup for NerviPlugins {
+    fn build(self) -> PluginGroupBuilder {
+        PluginGroupBuilder::start::<Self>()
+            .add(nervi_core::NerviCorePlugin)
+            .add(nervi_geometry::NerviGeometryPlugin)
+    }
+}
+
+/// A headless app with every plugin.
+pub fn headless_app() -> bevy_app::App {
+    let mut app = bevy_app::App::new();
+    app.add_plugins(NerviPlugins);
+    app
+}
+
+pub mod prelude {
+    pub use crate::scene::{Scene, SceneError};
+    pub use crate::{NerviPlugins, headless_app};
+    pub use nervi_core::prelude::*;
+}

@@ -1,0 +1,424 @@
+//! Scene files (TOML): a mesh, supports, loads, constraints with weights, solver settings.
+//! The schema is documented in README.md; unknown keys are errors, not silently ignored.
+
+use bevy_ecs::prelude::*;
+use nervi_core::mesh::obj::read_obj;
+use nervi_core::mesh::{MeshData, primitives};
+use nervi_core::prelude::*;
+use nervi_core::solver::Ordering;
+use nervi_geometry::{
+    Circularity, Closeness, Conical, Fairness, FixedVertices, Gliding, HandleTargets, Planarity,
+};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Constraint and energy names accepted in scene files and by `--constraints`.
+pub const CONSTRAINT_NAMES: &[&str] = &[
+    "planarity",
+    "fairness",
+    "closeness",
+    "fixed",
+    "gliding",
+    "handles",
+    "circular",
+    "conical",
+];
+
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        file: String,
+        source: std::io::Error,
+    },
+    #[error("{file}: {message}")]
+    Parse { file: String, message: String },
+    #[error("{0}")]
+    Mesh(#[from] nervi_core::mesh::obj::ObjError),
+    #[error("{file}: {message}")]
+    Invalid { file: String, message: String },
+}
+
+#[derive(Debug, Clone, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    pub mesh: MeshSpec,
+    #[serde(default)]
+    pub supports: SupportSpec,
+    #[serde(default)]
+    pub loads: LoadSpec,
+    #[serde(default)]
+    pub constraints: BTreeMap<String, f64>,
+    #[serde(default)]
+    pub solver: SolverSpec,
+    #[serde(default)]
+    pub handles: Vec<HandleSpec>,
+}
+
+/// Either `file` (OBJ, relative to the scene file) or a `primitive`.
+#[derive(Debug, Clone, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct MeshSpec {
+    pub file: Option<PathBuf>,
+    /// `noisy_quad_dome` (n, span, seed) or `quad_grid` (n, span).
+    pub primitive: Option<String>,
+    pub n: Option<usize>,
+    pub span: Option<f64>,
+    pub seed: Option<u64>,
+    /// Optional OBJ of the surface to stay close to (default: the input mesh).
+    pub reference: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct SupportSpec {
+    /// Applied to every boundary vertex first: "fixed", "gliding", "gliding_z_fixed", "free".
+    pub boundary: Option<String>,
+    /// Explicit 0-based vertex lists, applied after `boundary`.
+    #[serde(default)]
+    pub fixed: Vec<usize>,
+    #[serde(default)]
+    pub gliding: Vec<usize>,
+    #[serde(default)]
+    pub free: Vec<usize>,
+}
+
+#[derive(Debug, Clone, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct LoadSpec {
+    #[serde(default)]
+    pub self_weight_kn_per_m: f64,
+    #[serde(default)]
+    pub area_kn_per_m2: f64,
+    /// `[[vertex, kN], …]`
+    #[serde(default)]
+    pub point_kn: Vec<(usize, f64)>,
+}
+
+#[derive(Debug, Clone, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct SolverSpec {
+    pub iterations: Option<usize>,
+    pub epsilon: Option<f64>,
+    pub delta: Option<f64>,
+    pub tolerance: Option<f64>,
+    pub step_tolerance: Option<f64>,
+    pub reuse_factorization: Option<bool>,
+    /// "amd" or "nested_dissection".
+    pub ordering: Option<String>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HandleSpec {
+    pub vertex: usize,
+    pub target: [f64; 3],
+}
+
+/// A loaded scene: the mesh and everything to put on the design entity.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    pub name: String,
+    pub data: MeshData,
+    pub reference: Option<MeshData>,
+    pub supports: Supports,
+    pub loads: Loads,
+    pub handles: Handles,
+    pub constraints: Vec<(String, f64)>,
+    pub settings: SolverSettings,
+}
+
+fn invalid(file: &str, message: impl Into<String>) -> SceneError {
+    SceneError::Invalid {
+        file: file.to_string(),
+        message: message.into(),
+    }
+}
+
+impl Scene {
+    /// Loads a scene file.
+    pub fn load(path: &Path) -> Result<Self, SceneError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+            file: file.clone(),
+            source,
+        })?;
+        let spec: SceneFile = toml::from_str(&text).map_err(|e| SceneError::Parse {
+            file: file.clone(),
+            message: e.to_string().trim().replace('\n', " "),
+        })?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        Self::from_spec(spec, dir, &file)
+    }
+
+    pub fn from_spec(spec: SceneFile, dir: &Path, file: &str) -> Result<Self, SceneError> {
+        let data = match (&spec.mesh.file, &spec.mesh.primitive) {
+            (Some(f), None) => read_obj(&dir.join(f))?,
+            (None, Some(p)) => primitive(p, &spec.mesh).map_err(|m| invalid(file, m))?,
+            _ => return Err(invalid(file, "[mesh] needs exactly one of `file` or `primitive`")),
+        };
+        let reference = match &spec.mesh.reference {
+            Some(f) => Some(read_obj(&dir.join(f))?),
+            None => None,
+        };
+        let n = data.positions.len();
+        let mut supports = Supports::free(n);
+        if let Some(b) = &spec.supports.boundary {
+            let kind = parse_support(b).ok_or_else(|| {
+                invalid(
+                    file,
+                    format!(
+                        "[supports] boundary = \"{b}\": expected fixed, gliding, gliding_z_fixed or free"
+                    ),
+                )
+            })?;
+            for v in data.mesh.boundary_vertices() {
+                supports.0[v] = kind;
+            }
+        }
+        for (list, kind) in [
+            (&spec.supports.fixed, Support::Fixed),
+            (&spec.supports.gliding, Support::Gliding { z_fixed: false }),
+            (&spec.supports.free, Support::Free),
+        ] {
+            for &v in list {
+                if v >= n {
+                    return Err(invalid(
+                        file,
+                        format!("[supports] vertex {v} does not exist (the mesh has {n} vertices)"),
+                    ));
+                }
+                supports.0[v] = kind;
+            }
+        }
+        for &(v, kn) in &spec.loads.point_kn {
+            if v >= n || !kn.is_finite() {
+                return Err(invalid(file, format!("[loads] point load ({v}, {kn}) is invalid")));
+            }
+        }
+        let loads = Loads {
+            self_weight_kn_per_m: spec.loads.self_weight_kn_per_m,
+            area_kn_per_m2: spec.loads.area_kn_per_m2,
+            point_kn: spec.loads.point_kn.clone(),
+        };
+        let mut handles = Handles::default();
+        for h in &spec.handles {
+            if h.vertex >= n || !h.target.iter().all(|c| c.is_finite()) {
+                return Err(invalid(file, format!("[[handles]] vertex {} is invalid", h.vertex)));
+            }
+            handles.0.push((h.vertex, DVec3::from_array(h.target)));
+        }
+        let mut constraints = Vec::new();
+        for (name, &w) in &spec.constraints {
+            check_constraint(name, w).map_err(|m| invalid(file, m))?;
+            constraints.push((name.clone(), w));
+        }
+        let settings = settings(&spec.solver).map_err(|m| invalid(file, m))?;
+        let name = Path::new(file)
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "design".into());
+        Ok(Self {
+            name,
+            data,
+            reference,
+            supports,
+            loads,
+            handles,
+            constraints,
+            settings,
+        })
+    }
+
+    /// A scene for a bare mesh: boundary fixed, given constraints, default settings.
+    pub fn from_mesh(
+        name: &str,
+        data: MeshData,
+        constraints: Vec<(String, f64)>,
+    ) -> Result<Self, String> {
+        for (c, w) in &constraints {
+            check_constraint(c, *w)?;
+        }
+        let mut supports = Supports::free(data.positions.len());
+        for v in data.mesh.boundary_vertices() {
+            supports.0[v] = Support::Fixed;
+        }
+        Ok(Self {
+            name: name.to_string(),
+            data,
+            reference: None,
+            supports,
+            loads: Loads::default(),
+            handles: Handles::default(),
+            constraints,
+            settings: SolverSettings::default(),
+        })
+    }
+
+    /// Spawns the design entity with all its components.
+    pub fn spawn(&self, world: &mut World) -> Entity {
+        let e = spawn_design(world, &self.name, self.data.clone());
+        let mut ent = world.entity_mut(e);
+        ent.insert((
+            self.supports.clone(),
+            self.loads.clone(),
+            self.handles.clone(),
+            self.settings.clone(),
+        ));
+        if let Some(r) = &self.reference {
+            ent.insert(Reference(r.clone()));
+        }
+        let has = |n: &str| self.constraints.iter().any(|(c, _)| c == n);
+        // Supports and handles need their constraints to mean anything: add them implicitly.
+        if self.supports.fixed().next().is_some() && !has("fixed") {
+            ent.insert(FixedVertices::default());
+        }
+        let gliding = self.supports.count(|s| matches!(s, Support::Gliding { .. })) > 0;
+        if gliding && !has("gliding") {
+            ent.insert(Gliding::default());
+        }
+        if !self.handles.0.is_empty() && !has("handles") {
+            ent.insert(HandleTargets::default());
+        }
+        for (name, weight) in &self.constraints {
+            insert_constraint(&mut ent, name, *weight);
+        }
+        e
+    }
+}
+
+fn check_constraint(name: &str, weight: f64) -> Result<(), String> {
+    if !CONSTRAINT_NAMES.contains(&name) {
+        return Err(format!(
+            "unknown constraint `{name}` (known: {})",
+            CONSTRAINT_NAMES.join(", ")
+        ));
+    }
+    if !weight.is_finite() || weight < 0.0 {
+        return Err(format!("constraint `{name}`: weight {weight} must be finite and ≥ 0"));
+    }
+    Ok(())
+}
+
+/// Adds the component of a named constraint (names from [`CONSTRAINT_NAMES`]).
+fn insert_constraint(ent: &mut EntityWorldMut, name: &str, weight: f64) {
+    match name {
+        "planarity" => ent.insert(Planarity { weight }),
+        "fairness" => ent.insert(Fairness { weight }),
+        "closeness" => ent.insert(Closeness::new(weight)),
+        "fixed" => ent.insert(FixedVertices { weight }),
+        "gliding" => ent.insert(Gliding { weight }),
+        "handles" => ent.insert(HandleTargets { weight }),
+        "circular" => ent.insert(Circularity { weight }),
+        "conical" => ent.insert(Conical { weight }),
+        _ => unreachable!("checked by check_constraint"),
+    };
+}
+
+fn parse_support(s: &str) -> Option<Support> {
+    Some(match s {
+        "fixed" => Support::Fixed,
+        "gliding" => Support::Gliding { z_fixed: false },
+        "gliding_z_fixed" => Support::Gliding { z_fixed: true },
+        "free" => Support::Free,
+        _ => return None,
+    })
+}
+
+fn primitive(name: &str, m: &MeshSpec) -> Result<MeshData, String> {
+    let n = m.n.unwrap_or(20);
+    let span = m.span.unwrap_or(20.0);
+    if n == 0 || n > 2000 || !(span.is_finite() && span > 0.0) {
+        return Err(format!("[mesh] primitive {name}: n = {n}, span = {span} out of range"));
+    }
+    match name {
+        "noisy_quad_dome" => Ok(primitives::noisy_quad_dome(n, span, m.seed.unwrap_or(1))),
+        "quad_grid" => Ok(primitives::quad_grid(n, n, span, span)),
+        _ => Err(format!(
+            "[mesh] unknown primitive `{name}` (known: noisy_quad_dome, quad_grid)"
+        )),
+    }
+}
+
+fn settings(s: &SolverSpec) -> Result<SolverSettings, String> {
+    let mut out = SolverSettings::default();
+    let positive = |name: &str, v: Option<f64>, into: &mut f64| -> Result<(), String> {
+        if let Some(v) = v {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("[solver] {name} = {v} must be a positive number"));
+            }
+            *into = v;
+        }
+        Ok(())
+    };
+    positive("epsilon", s.epsilon, &mut out.epsilon)?;
+    positive("delta", s.delta, &mut out.delta)?;
+    positive("tolerance", s.tolerance, &mut out.tolerance)?;
+    positive("step_tolerance", s.step_tolerance, &mut out.step_tolerance)?;
+    if let Some(i) = s.iterations {
+        out.max_iterations = i;
+    }
+    if let Some(r) = s.reuse_factorization {
+        out.reuse_factorization = r;
+    }
+    if let Some(o) = &s.ordering {
+        out.ordering = parse_ordering(o)?;
+    }
+    Ok(out)
+}
+
+pub fn parse_ordering(s: &str) -> Result<Ordering, String> {
+    match s {
+        "amd" => Ok(Ordering::Amd),
+        "nested_dissection" | "nd" => Ok(Ordering::NestedDissection),
+        _ => Err(format!("ordering `{s}`: expected amd or nested_dissection")),
+    }
+}
+
+/// Parses `planarity,fairness` and `planarity=1,fairness=0.01` into (name, weight) pairs.
+pub fn parse_constraint_list(list: &str, weights: Option<&str>) -> Result<Vec<(String, f64)>, String> {
+    let mut w = BTreeMap::new();
+    if let Some(ws) = weights {
+        for item in ws.split(',').filter(|s| !s.is_empty()) {
+            let (k, v) = item
+                .split_once('=')
+                .ok_or_else(|| format!("--weights: `{item}` is not NAME=VALUE"))?;
+            let v: f64 = v
+                .trim()
+                .parse()
+                .map_err(|_| format!("--weights: `{v}` is not a number"))?;
+            w.insert(k.trim().to_string(), v);
+        }
+    }
+    let names: Vec<String> = list
+        .split(',')
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+        .collect();
+    for k in w.keys() {
+        if !names.contains(k) {
+            return Err(format!("--weights: `{k}` is not in --constraints"));
+        }
+    }
+    let out: Vec<(String, f64)> = names
+        .into_iter()
+        .map(|n| {
+            let weight = w.get(&n).copied().unwrap_or_else(|| default_weight(&n));
+            (n, weight)
+        })
+        .collect();
+    for (n, weight) in &out {
+        check_constraint(n, *weight)?;
+    }
+    Ok(out)
+}
+
+/// Default weight of a constraint given by name only.
+pub fn default_weight(name: &str) -> f64 {
+    match name {
+        "fairness" => Fairness::default().weight,
+        "closeness" => Closeness::default().weight,
+        _ => 1.0,
+    }
+}
