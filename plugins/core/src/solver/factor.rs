@@ -120,17 +120,23 @@ pub(crate) struct CgScratch {
     q: Vec<f64>,
 }
 
+/// When conjugate gradients stop.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CgLimits {
+    /// Relative residual ‖b − Ny‖ / ‖b‖.
+    pub tol: f64,
+    pub max_iter: usize,
+}
+
 /// Solves N y = b by conjugate gradients preconditioned with `factor` (of an earlier N),
 /// starting from `y`. Returns the iterations used, or `None` if the relative residual did not
-/// fall below `tol` within `max_iter` (then `y` holds the last iterate).
+/// fall below the tolerance within the limit (then `y` holds the last iterate).
 pub(crate) fn pcg(
-    pattern: &NormalPattern,
-    matrix: &[f64],
+    (pattern, matrix): (&NormalPattern, &[f64]),
     factor: &mut Factor,
     b: &[f64],
     y: &mut [f64],
-    tol: f64,
-    max_iter: usize,
+    CgLimits { tol, max_iter }: CgLimits,
     s: &mut CgScratch,
 ) -> Option<usize> {
     let n = b.len();
@@ -140,8 +146,8 @@ pub(crate) fn pcg(
     let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
     let b_norm = dot(b, b).sqrt().max(f64::MIN_POSITIVE);
     pattern.mul(matrix, y, &mut s.q);
-    for i in 0..n {
-        s.r[i] = b[i] - s.q[i];
+    for ((r, b), q) in s.r.iter_mut().zip(b).zip(&s.q) {
+        *r = b - q;
     }
     if dot(&s.r, &s.r).sqrt() <= tol * b_norm {
         return Some(0);
@@ -157,9 +163,11 @@ pub(crate) fn pcg(
             return None;
         }
         let alpha = rz / pq;
-        for i in 0..n {
-            y[i] += alpha * s.p[i];
-            s.r[i] -= alpha * s.q[i];
+        for (y, p) in y.iter_mut().zip(&s.p) {
+            *y += alpha * p;
+        }
+        for (r, q) in s.r.iter_mut().zip(&s.q) {
+            *r -= alpha * q;
         }
         if dot(&s.r, &s.r).sqrt() <= tol * b_norm {
             return Some(it);
@@ -169,8 +177,8 @@ pub(crate) fn pcg(
         let rz_new = dot(&s.r, &s.z);
         let beta = rz_new / rz;
         rz = rz_new;
-        for i in 0..n {
-            s.p[i] = s.z[i] + beta * s.p[i];
+        for (p, z) in s.p.iter_mut().zip(&s.z) {
+            *p = z + beta * *p;
         }
     }
     None
@@ -222,16 +230,11 @@ mod tests {
             // All unknowns tied to y0 = 1 up to the tiny regularization.
             assert!((y[199] - 1.0).abs() < 1e-3, "{}", y[199]);
             let mut y2 = vec![0.0; y.len()];
-            let it = pcg(
-                &p,
-                &vals,
-                &mut f,
-                &b,
-                &mut y2,
-                1e-10,
-                5,
-                &mut CgScratch::default(),
-            );
+            let limits = CgLimits {
+                tol: 1e-10,
+                max_iter: 5,
+            };
+            let it = pcg((&p, &vals), &mut f, &b, &mut y2, limits, &mut CgScratch::default());
             assert!(matches!(it, Some(1) | Some(2)), "{it:?}");
         }
     }

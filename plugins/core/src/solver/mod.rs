@@ -141,3 +141,6 @@ impl Plugin for GuidedProjectionPlugin {
             .add_systems(Update, guided_projection_system);
     }
 }
+
+#[cfg(test)]
+mod tests;

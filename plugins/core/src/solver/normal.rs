@@ -196,9 +196,8 @@ impl NormalPattern {
         for j in 0..self.n {
             let xj = x[j];
             let mut acc = 0.0;
-            for s in self.col_ptr[j]..self.col_ptr[j + 1] {
-                let i = self.row_idx[s];
-                let v = values[s];
+            let range = self.col_ptr[j]..self.col_ptr[j + 1];
+            for (&i, &v) in self.row_idx[range.clone()].iter().zip(&values[range]) {
                 if i == j {
                     acc += v * xj;
                 } else {
@@ -212,6 +211,7 @@ impl NormalPattern {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)] // dense references read best indexed
 mod tests {
     use super::*;
 

@@ -1,6 +1,6 @@
 //! One design's guided-projection state and its step (thesis §4.4.2, eq. 4.6).
 
-use super::factor::{CgScratch, Factor, pcg};
+use super::factor::{CgLimits, CgScratch, Factor, pcg};
 use super::layout::{Layout, LayoutBuilder};
 use super::normal::{NormalPattern, RowPattern};
 use super::rows::Rows;
@@ -285,16 +285,12 @@ impl GuidedProjection {
         self.y.resize(n, 0.0);
         if settings.reuse_factorization && self.numeric_valid {
             let t = Instant::now();
-            if let Some(it) = pcg(
-                normal,
-                &self.matrix,
-                factor,
-                &self.b,
-                &mut self.y,
-                settings.cg_tolerance,
-                settings.cg_max_iterations,
-                &mut self.cg,
-            ) {
+            let limits = CgLimits {
+                tol: settings.cg_tolerance,
+                max_iter: settings.cg_max_iterations,
+            };
+            let system = (normal, self.matrix.as_slice());
+            if let Some(it) = pcg(system, factor, &self.b, &mut self.y, limits, &mut self.cg) {
                 cg_iterations = it;
                 solved = true;
             }

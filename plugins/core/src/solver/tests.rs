@@ -1,0 +1,203 @@
+//! Solver tests with hand-computable answers, using small test-only constraints.
+
+use super::*;
+use crate::mesh::primitives::quad_grid;
+use crate::mesh::DVec3;
+use crate::schema::Positions;
+use bevy_app::App;
+
+/// Pulls x of every vertex to `target` with weight `w` (linear).
+#[derive(Component)]
+struct PinX {
+    target: f64,
+    w: f64,
+}
+
+impl Constraint for PinX {
+    const NAME: &'static str = "pin_x";
+    fn weight(&self) -> f64 {
+        self.w
+    }
+    fn rows(&self, d: &DesignRef, x: &Vars, out: &mut Rows) {
+        let inv_l = 1.0 / d.length_scale;
+        for v in 0..d.mesh.n_vertices() {
+            out.push_linear(x.x, &[(x.position_cols(v)[0], inv_l)], self.target * inv_l);
+        }
+    }
+}
+
+/// |v0 − v1|² = len² (quadratic), in units of L².
+#[derive(Component)]
+struct EdgeLength {
+    len: f64,
+}
+
+impl Constraint for EdgeLength {
+    const NAME: &'static str = "edge_length";
+    fn weight(&self) -> f64 {
+        1.0
+    }
+    fn rows(&self, d: &DesignRef, x: &Vars, out: &mut Rows) {
+        let l2 = d.length_scale * d.length_scale;
+        let e = x.position(1) - x.position(0);
+        let (c0, c1) = (x.position_cols(0), x.position_cols(1));
+        let g = 2.0 * e / l2;
+        out.push(
+            &[(c1[0], g.x), (c1[1], g.y), (c1[2], g.z), (c0[0], -g.x), (c0[1], -g.y), (c0[2], -g.z)],
+            (e.length_squared() - self.len * self.len) / l2,
+        );
+    }
+    fn metrics(&self, _d: &DesignRef, x: &Vars, out: &mut crate::schema::Metrics) {
+        let l = (x.position(1) - x.position(0)).length();
+        out.push(Self::NAME, "edge_length_m", "edge length", l, "m");
+    }
+}
+
+/// Two huge equal-and-opposite rows on x0, x1: HᵀH is rank one at the scale of round-off.
+#[derive(Component)]
+struct Degenerate;
+
+impl Constraint for Degenerate {
+    const NAME: &'static str = "degenerate";
+    fn weight(&self) -> f64 {
+        1e5
+    }
+    fn rows(&self, _d: &DesignRef, x: &Vars, out: &mut Rows) {
+        let (a, b) = (x.position_cols(0)[0], x.position_cols(1)[0]);
+        out.push(&[(a, 1.0), (b, 1.0)], 0.0);
+    }
+}
+
+fn app() -> App {
+    let mut app = App::new();
+    app.add_plugins(crate::NerviCorePlugin)
+        .add_constraint::<PinX>()
+        .add_constraint::<EdgeLength>()
+        .add_constraint::<Degenerate>();
+    app
+}
+
+#[test]
+fn one_linear_step_matches_the_regularized_least_squares_formula() {
+    let mut app = app();
+    let g = quad_grid(2, 2, 2.0, 2.0); // unit edges: L = 1
+    let x0: Vec<f64> = g.positions.iter().map(|p| p.x).collect();
+    let e = spawn_design(app.world_mut(), "t", g);
+    app.world_mut().entity_mut(e).insert(PinX { target: 3.0, w: 2.0 });
+    let eps = app.world().resource::<SolverSettings>().epsilon;
+    step_design(app.world_mut(), e).unwrap();
+    let p = &app.world().get::<Positions>(e).unwrap().0;
+    for (v, q) in p.iter().enumerate() {
+        // min w²(x − t)² + ε²(x − x₀)²  ⇒  x = (w² t + ε² x₀)/(w² + ε²)
+        let expect = (4.0 * 3.0 + eps * eps * x0[v]) / (4.0 + eps * eps);
+        assert!((q.x - expect).abs() < 1e-12, "{} vs {expect}", q.x);
+    }
+}
+
+#[test]
+fn quadratic_constraint_converges_and_stops_early() {
+    let mut app = app();
+    let g = quad_grid(1, 1, 1.0, 1.0);
+    let e = spawn_design(app.world_mut(), "t", g);
+    app.world_mut().entity_mut(e).insert(EdgeLength { len: 1.5 });
+    let stats = solve(app.world_mut(), e, 30, |_| {}).unwrap();
+    assert!(stats.converged, "{stats:?}");
+    assert!(stats.iterations < 15, "{}", stats.iterations);
+    let m = app.world().get::<crate::schema::Metrics>(e).unwrap();
+    assert!((m.get("edge_length_m").unwrap() - 1.5).abs() < 1e-6);
+    // The minimal-change solution moves both ends symmetrically along the edge (x axis).
+    let p = &app.world().get::<Positions>(e).unwrap().0;
+    assert!((p[0].x + 0.75).abs() < 1e-5 && (p[1].x - 0.75).abs() < 1e-5, "{p:?}");
+    assert!((p[0].y + 0.5).abs() < 1e-9 && (p[1].y + 0.5).abs() < 1e-9, "{p:?}");
+}
+
+#[test]
+fn not_positive_definite_raises_epsilon_and_reports_it() {
+    let mut app = app();
+    let g = quad_grid(1, 1, 1.0, 1.0);
+    let e = spawn_design(app.world_mut(), "t", g);
+    app.world_mut().entity_mut(e).insert(Degenerate);
+    app.world_mut().resource_mut::<SolverSettings>().epsilon = 1e-8;
+    step_design(app.world_mut(), e).unwrap();
+    let s = app.world().get::<SolverStats>(e).unwrap();
+    assert!(s.epsilon_raises > 0, "{s:?}");
+    assert!(s.epsilon > 1e-8);
+    let p = &app.world().get::<Positions>(e).unwrap().0;
+    assert!(p.iter().all(|q| q.is_finite()));
+}
+
+#[test]
+fn reused_factor_gives_the_direct_solution() {
+    let run = |reuse: bool| {
+        let mut app = app();
+        app.world_mut().resource_mut::<SolverSettings>().reuse_factorization = reuse;
+        let e = spawn_design(app.world_mut(), "t", quad_grid(3, 3, 3.0, 3.0));
+        app.world_mut().entity_mut(e).insert(EdgeLength { len: 2.0 });
+        let mut refactored = Vec::new();
+        for _ in 0..4 {
+            refactored.push(step_design(app.world_mut(), e).unwrap().refactored);
+        }
+        (app.world().get::<Positions>(e).unwrap().0.clone(), refactored)
+    };
+    let (direct, r1) = run(false);
+    let (reused, r2) = run(true);
+    assert!(r1.iter().all(|&r| r));
+    assert!(r2[0] && r2[1..].iter().any(|&r| !r), "{r2:?}");
+    let diff = direct.iter().zip(&reused).map(|(a, b)| (*a - *b).length()).fold(0.0, f64::max);
+    assert!(diff < 1e-6, "{diff}");
+}
+
+#[test]
+fn pattern_change_redoes_the_symbolic_analysis_only_then() {
+    let mut app = app();
+    let e = spawn_design(app.world_mut(), "t", quad_grid(2, 2, 2.0, 2.0));
+    app.world_mut().entity_mut(e).insert(PinX { target: 1.0, w: 1.0 });
+    for _ in 0..3 {
+        step_design(app.world_mut(), e).unwrap();
+    }
+    assert_eq!(app.world().get::<SolverStats>(e).unwrap().symbolic_analyses, 1);
+    app.world_mut().entity_mut(e).insert(EdgeLength { len: 1.0 });
+    step_design(app.world_mut(), e).unwrap();
+    let s = app.world().get::<SolverStats>(e).unwrap();
+    assert_eq!((s.symbolic_analyses, s.iterations), (1, 1), "layout rebuilt: fresh stats");
+    assert_eq!(s.terms.len(), 2);
+}
+
+#[test]
+fn bad_designs_are_errors_and_leave_positions_alone() {
+    let mut app = app();
+    let e = spawn_design(app.world_mut(), "t", quad_grid(1, 1, 1.0, 1.0));
+    assert_eq!(step_design(app.world_mut(), e), Err(SolveError::NoTerms));
+    app.world_mut().entity_mut(e).insert(PinX { target: 1.0, w: f64::NAN });
+    assert!(matches!(step_design(app.world_mut(), e), Err(SolveError::BadWeight { .. })));
+    app.world_mut().entity_mut(e).insert(PinX { target: f64::INFINITY, w: 1.0 });
+    assert!(matches!(
+        step_design(app.world_mut(), e),
+        Err(SolveError::NonFiniteRow { term: "pin_x", .. })
+    ));
+    let before = app.world().get::<Positions>(e).unwrap().clone();
+    assert_eq!(
+        app.world().get::<SolverStats>(e).unwrap().last_error.as_deref(),
+        Some("constraint `pin_x` produced a non-finite row (at row 0); check its inputs")
+    );
+    app.world_mut().get_mut::<Positions>(e).unwrap().0[2] = DVec3::new(f64::NAN, 0.0, 0.0);
+    assert_eq!(step_design(app.world_mut(), e), Err(SolveError::NonFinitePosition(2)));
+    assert!(before.0.iter().all(|p| p.is_finite()));
+    let no_design = app.world_mut().spawn_empty().id();
+    assert_eq!(step_design(app.world_mut(), no_design), Err(SolveError::NotADesign(no_design)));
+}
+
+#[test]
+fn update_system_steps_running_designs_only() {
+    let mut app = app();
+    let a = spawn_design(app.world_mut(), "a", quad_grid(1, 1, 1.0, 1.0));
+    let b = spawn_design(app.world_mut(), "b", quad_grid(1, 1, 1.0, 1.0));
+    for e in [a, b] {
+        app.world_mut().entity_mut(e).insert(PinX { target: 2.0, w: 1.0 });
+    }
+    app.world_mut().get_mut::<Design>(a).unwrap().running = true;
+    app.update();
+    app.update();
+    assert_eq!(app.world().get::<SolverStats>(a).unwrap().iterations, 2);
+    assert_eq!(app.world().get::<SolverStats>(b).unwrap().iterations, 0);
+}

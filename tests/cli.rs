@@ -1,0 +1,173 @@
+//! End-to-end tests of the `nervi` command on the bundled examples and on bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn nervi(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_nervi"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run nervi")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("nervi-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// The failure is one line on stderr, no panic, exit status 1.
+fn assert_one_line_error(out: &Output, needle: &str) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "stderr: {err}");
+    assert!(err.starts_with("nervi: error: "), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains(needle), "expected `{needle}` in: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn dome_scene_is_planarized_and_reported() {
+    let (obj, js) = (tmp("dome.obj"), tmp("dome.json"));
+    let out = nervi(&[
+        "solve",
+        "assets/scenes/dome.toml",
+        "--out",
+        obj.to_str().unwrap(),
+        "--json",
+        js.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("max planarity error"), "{table}");
+    let v = json(&js);
+    for key in ["iterations", "converged", "seconds", "variables", "rows"] {
+        assert!(v.get(key).is_some(), "missing {key} in {v}");
+    }
+    let max = v["planarity_max_pct"].as_f64().unwrap();
+    assert!(max < 0.1, "planarity {max}%");
+    assert!(v["planarity_mean_pct"].as_f64().unwrap() <= max);
+    // 441 vertices × 3 + 400 face normals × 3.
+    assert_eq!(v["variables"].as_u64(), Some(441 * 3 + 400 * 3));
+    assert!(v["closeness_max_mm"].as_f64().unwrap() < 100.0, "{v}");
+    // The written mesh is the solved one: re-solving it from scratch starts planar.
+    let again = nervi(&[
+        "solve",
+        obj.to_str().unwrap(),
+        "--constraints",
+        "planarity",
+        "--iterations",
+        "1",
+        "--json",
+        js.to_str().unwrap(),
+    ]);
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    assert!(json(&js)["planarity_max_pct"].as_f64().unwrap() < 0.1);
+}
+
+#[test]
+fn hypar_scene_glides_and_keeps_corners() {
+    let js = tmp("hypar.json");
+    let out = nervi(&["solve", "assets/scenes/hypar.toml", "--json", js.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v = json(&js);
+    assert!(v["planarity_max_pct"].as_f64().unwrap() < 0.5, "{v}");
+    assert!(v["fixed_max_mm"].as_f64().unwrap() < 1.0, "{v}");
+    assert!(v["gliding_max_mm"].as_f64().unwrap() < 1.0, "{v}");
+}
+
+#[test]
+fn obj_input_with_constraint_list_and_weights() {
+    let js = tmp("obj.json");
+    let out = nervi(&[
+        "solve",
+        "assets/meshes/dome_20x20.obj",
+        "--constraints",
+        "planarity,fairness,closeness",
+        "--weights",
+        "fairness=0.01",
+        "--iterations",
+        "15",
+        "--json",
+        js.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v = json(&js);
+    assert!(v["planarity_max_pct"].as_f64().unwrap() < 0.1, "{v}");
+    assert!(v["iterations"].as_u64().unwrap() <= 15);
+}
+
+#[test]
+fn bad_input_gives_one_line_errors() {
+    assert_one_line_error(&nervi(&["solve", "no/such/scene.toml"]), "cannot read");
+    let bad_key = tmp("bad_key.toml");
+    std::fs::write(&bad_key, "[mesh]\nprimitive = \"quad_grid\"\ncolour = 3\n").unwrap();
+    assert_one_line_error(&nervi(&["solve", bad_key.to_str().unwrap()]), "colour");
+    let bad_constraint = tmp("bad_constraint.toml");
+    std::fs::write(
+        &bad_constraint,
+        "[mesh]\nprimitive = \"quad_grid\"\n[constraints]\nplanarty = 1.0\n",
+    )
+    .unwrap();
+    assert_one_line_error(
+        &nervi(&["solve", bad_constraint.to_str().unwrap()]),
+        "unknown constraint `planarty`",
+    );
+    let broken = tmp("broken.obj");
+    std::fs::write(&broken, "v 0 0 0\nv 1 0 0\nv 0 1 nan\nf 1 2 3\n").unwrap();
+    assert_one_line_error(
+        &nervi(&["solve", broken.to_str().unwrap(), "--constraints", "planarity"]),
+        ":3:",
+    );
+    let nonmanifold = tmp("nonmanifold.obj");
+    std::fs::write(
+        &nonmanifold,
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 -1 0\nv 1 1 1\nf 1 2 3\nf 2 1 4\nf 1 2 5\n",
+    )
+    .unwrap();
+    assert_one_line_error(
+        &nervi(&["solve", nonmanifold.to_str().unwrap(), "--constraints", "planarity"]),
+        "non-manifold",
+    );
+    assert_one_line_error(
+        &nervi(&["solve", "assets/meshes/dome_20x20.obj"]),
+        "needs --constraints",
+    );
+    // Weights so large that the normal matrix overflows: a solver failure, reported.
+    assert_one_line_error(
+        &nervi(&[
+            "solve",
+            "assets/meshes/dome_20x20.obj",
+            "--constraints",
+            "planarity",
+            "--weights",
+            "planarity=1e300",
+        ]),
+        "solver failed",
+    );
+}
+
+#[test]
+fn bench_prints_json_lines_with_timings() {
+    let out = nervi(&["bench", "gp", "--grid", "10", "--iterations", "3"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 4);
+    for l in &lines[..3] {
+        for key in ["rows_ms", "assembly_ms", "factor_ms", "solve_ms", "step_ms", "factor_nnz"] {
+            assert!(l[key].is_number(), "{key} in {l}");
+        }
+        // 11×11 vertices and 10×10 face normals, 3 unknowns each.
+        assert_eq!(l["variables"].as_u64(), Some(3 * (121 + 100)));
+    }
+    assert_eq!(lines[3]["summary"], true);
+    assert!(lines[3]["numeric_factor_ms"].as_f64().unwrap() > 0.0);
+}
