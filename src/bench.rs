@@ -51,18 +51,25 @@ pub fn run_gp(b: &GpBench, mut line: impl FnMut(Value)) -> Result<(), String> {
     let mut factor = {
         let mut states = world.resource_mut::<SolverStates>();
         let gp = states.0.get_mut(&e).expect("stepped design has a state");
-        (0..3).filter_map(|_| gp.time_factorization()).collect::<Vec<_>>()
+        (0..3)
+            .filter_map(|_| gp.time_factorization())
+            .collect::<Vec<_>>()
     };
     factor.sort_by(f64::total_cmp);
     let factor_ms = factor.get(1).copied().unwrap_or(f64::NAN);
     let n = steps.len().max(1) as f64;
     // Steady state excludes step 1 (symbolic analysis, first factorization).
     let steady: Vec<_> = steps.iter().skip(1).collect();
-    let mean = |f: &dyn Fn(&nervi_core::solver::StepTimings) -> f64, v: &[&nervi_core::solver::StepTimings]| {
+    let mean = |f: &dyn Fn(&nervi_core::solver::StepTimings) -> f64,
+                v: &[&nervi_core::solver::StepTimings]| {
         v.iter().map(|t| f(t)).sum::<f64>() / v.len().max(1) as f64
     };
     let amortized = mean(&|t| t.step_ms, &steady);
-    let refactored_steps: Vec<_> = steady.iter().copied().filter(|t| t.factor_ms > 0.0).collect();
+    let refactored_steps: Vec<_> = steady
+        .iter()
+        .copied()
+        .filter(|t| t.factor_ms > 0.0)
+        .collect();
     let refactor_step = mean(&|t| t.step_ms, &refactored_steps);
     let s = world.get::<SolverStats>(e).unwrap();
     let m = world.get::<Metrics>(e).unwrap();

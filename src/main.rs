@@ -12,7 +12,11 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 #[derive(Parser)]
-#[command(name = "nervi", version, about = "Form-finding of freeform glass-and-steel gridshells")]
+#[command(
+    name = "nervi",
+    version,
+    about = "Form-finding of freeform glass-and-steel gridshells"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -91,7 +95,14 @@ fn run(cli: Cli) -> Result<(), String> {
             iterations,
             constraints,
             weights,
-        } => solve(&input, out.as_deref(), json.as_deref(), iterations, constraints, weights),
+        } => solve(
+            &input,
+            out.as_deref(),
+            json.as_deref(),
+            iterations,
+            constraints,
+            weights,
+        ),
         Command::Bench {
             what:
                 Bench::Gp {
@@ -118,22 +129,40 @@ fn run(cli: Cli) -> Result<(), String> {
     }
 }
 
-fn load(input: &Path, constraints: Option<String>, weights: Option<String>) -> Result<Scene, String> {
+fn load(
+    input: &Path,
+    constraints: Option<String>,
+    weights: Option<String>,
+) -> Result<Scene, String> {
     let ext = input.extension().and_then(|e| e.to_str()).unwrap_or("");
     match ext {
         "toml" => {
             if constraints.is_some() || weights.is_some() {
-                return Err("--constraints/--weights apply to OBJ input; a scene lists its own".into());
+                return Err(
+                    "--constraints/--weights apply to OBJ input; a scene lists its own".into(),
+                );
             }
             Scene::load(input).map_err(|e| e.to_string())
         }
         "obj" => {
-            let list = constraints.ok_or("an OBJ input needs --constraints, e.g. --constraints planarity,fairness,closeness")?;
+            let list = constraints.ok_or(
+                "an OBJ input needs --constraints, e.g. --constraints planarity,fairness,closeness",
+            )?;
             let data = read_obj(input).map_err(|e| e.to_string())?;
-            let name = input.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            Scene::from_mesh(&name, data, parse_constraint_list(&list, weights.as_deref())?)
+            let name = input
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            Scene::from_mesh(
+                &name,
+                data,
+                parse_constraint_list(&list, weights.as_deref())?,
+            )
         }
-        _ => Err(format!("{}: expected a .toml scene or an .obj mesh", input.display())),
+        _ => Err(format!(
+            "{}: expected a .toml scene or an .obj mesh",
+            input.display()
+        )),
     }
 }
 
@@ -161,7 +190,10 @@ fn solve(
     let start = Instant::now();
     let result = nervi_core::solver::solve(world, e, max_iterations, |r| {
         bar.set_position(r.iteration as u64);
-        bar.set_message(format!("residual {:.2e}, step {:.2e}", r.max_residual, r.step_size));
+        bar.set_message(format!(
+            "residual {:.2e}, step {:.2e}",
+            r.max_residual, r.step_size
+        ));
     });
     bar.finish_and_clear();
     let stats = result.map_err(|e| format!("solver failed: {e}"))?;

@@ -43,7 +43,11 @@ pub fn metrics_table(stats: &SolverStats, metrics: &Metrics) -> String {
     s.push_str(&format!(
         "{} iterations, {}; {} unknowns, {} rows; ε = {:e}\n",
         stats.iterations,
-        if stats.converged { "converged" } else { "not converged" },
+        if stats.converged {
+            "converged"
+        } else {
+            "not converged"
+        },
         stats.variables,
         stats.rows,
         stats.epsilon

@@ -5,7 +5,7 @@ use bevy_ecs::prelude::*;
 use nervi_core::mesh::obj::read_obj;
 use nervi_core::mesh::{MeshData, primitives};
 use nervi_core::prelude::*;
-use nervi_core::solver::Ordering;
+use nervi_core::solver::{DesignSettings, Ordering};
 use nervi_geometry::{
     Circularity, Closeness, Conical, Fairness, FixedVertices, Gliding, HandleTargets, Planarity,
 };
@@ -156,7 +156,12 @@ impl Scene {
         let data = match (&spec.mesh.file, &spec.mesh.primitive) {
             (Some(f), None) => read_obj(&dir.join(f))?,
             (None, Some(p)) => primitive(p, &spec.mesh).map_err(|m| invalid(file, m))?,
-            _ => return Err(invalid(file, "[mesh] needs exactly one of `file` or `primitive`")),
+            _ => {
+                return Err(invalid(
+                    file,
+                    "[mesh] needs exactly one of `file` or `primitive`",
+                ));
+            }
         };
         let reference = match &spec.mesh.reference {
             Some(f) => Some(read_obj(&dir.join(f))?),
@@ -194,7 +199,10 @@ impl Scene {
         }
         for &(v, kn) in &spec.loads.point_kn {
             if v >= n || !kn.is_finite() {
-                return Err(invalid(file, format!("[loads] point load ({v}, {kn}) is invalid")));
+                return Err(invalid(
+                    file,
+                    format!("[loads] point load ({v}, {kn}) is invalid"),
+                ));
             }
         }
         let loads = Loads {
@@ -205,7 +213,10 @@ impl Scene {
         let mut handles = Handles::default();
         for h in &spec.handles {
             if h.vertex >= n || !h.target.iter().all(|c| c.is_finite()) {
-                return Err(invalid(file, format!("[[handles]] vertex {} is invalid", h.vertex)));
+                return Err(invalid(
+                    file,
+                    format!("[[handles]] vertex {} is invalid", h.vertex),
+                ));
             }
             handles.0.push((h.vertex, DVec3::from_array(h.target)));
         }
@@ -264,7 +275,7 @@ impl Scene {
             self.supports.clone(),
             self.loads.clone(),
             self.handles.clone(),
-            self.settings.clone(),
+            DesignSettings(self.settings.clone()),
         ));
         if let Some(r) = &self.reference {
             ent.insert(Reference(r.clone()));
@@ -274,7 +285,10 @@ impl Scene {
         if self.supports.fixed().next().is_some() && !has("fixed") {
             ent.insert(FixedVertices::default());
         }
-        let gliding = self.supports.count(|s| matches!(s, Support::Gliding { .. })) > 0;
+        let gliding = self
+            .supports
+            .count(|s| matches!(s, Support::Gliding { .. }))
+            > 0;
         if gliding && !has("gliding") {
             ent.insert(Gliding::default());
         }
@@ -296,7 +310,9 @@ fn check_constraint(name: &str, weight: f64) -> Result<(), String> {
         ));
     }
     if !weight.is_finite() || weight < 0.0 {
-        return Err(format!("constraint `{name}`: weight {weight} must be finite and ≥ 0"));
+        return Err(format!(
+            "constraint `{name}`: weight {weight} must be finite and ≥ 0"
+        ));
     }
     Ok(())
 }
@@ -330,7 +346,9 @@ fn primitive(name: &str, m: &MeshSpec) -> Result<MeshData, String> {
     let n = m.n.unwrap_or(20);
     let span = m.span.unwrap_or(20.0);
     if n == 0 || n > 2000 || !(span.is_finite() && span > 0.0) {
-        return Err(format!("[mesh] primitive {name}: n = {n}, span = {span} out of range"));
+        return Err(format!(
+            "[mesh] primitive {name}: n = {n}, span = {span} out of range"
+        ));
     }
     match name {
         "noisy_quad_dome" => Ok(primitives::noisy_quad_dome(n, span, m.seed.unwrap_or(1))),
@@ -377,7 +395,10 @@ pub fn parse_ordering(s: &str) -> Result<Ordering, String> {
 }
 
 /// Parses `planarity,fairness` and `planarity=1,fairness=0.01` into (name, weight) pairs.
-pub fn parse_constraint_list(list: &str, weights: Option<&str>) -> Result<Vec<(String, f64)>, String> {
+pub fn parse_constraint_list(
+    list: &str,
+    weights: Option<&str>,
+) -> Result<Vec<(String, f64)>, String> {
     let mut w = BTreeMap::new();
     if let Some(ws) = weights {
         for item in ws.split(',').filter(|s| !s.is_empty()) {

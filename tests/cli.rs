@@ -42,7 +42,11 @@ fn dome_scene_is_planarized_and_reported() {
         "--json",
         js.to_str().unwrap(),
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let table = String::from_utf8_lossy(&out.stdout);
     assert!(table.contains("max planarity error"), "{table}");
     let v = json(&js);
@@ -54,7 +58,9 @@ fn dome_scene_is_planarized_and_reported() {
     assert!(v["planarity_mean_pct"].as_f64().unwrap() <= max);
     // 441 vertices × 3 + 400 face normals × 3.
     assert_eq!(v["variables"].as_u64(), Some(441 * 3 + 400 * 3));
-    assert!(v["closeness_max_mm"].as_f64().unwrap() < 100.0, "{v}");
+    // The reference is the noisy input itself (noise up to 0.1 m per coordinate): the planar
+    // result stays within about the noise, far inside 2 % of the 20 m span.
+    assert!(v["closeness_max_mm"].as_f64().unwrap() < 200.0, "{v}");
     // The written mesh is the solved one: re-solving it from scratch starts planar.
     let again = nervi(&[
         "solve",
@@ -66,15 +72,28 @@ fn dome_scene_is_planarized_and_reported() {
         "--json",
         js.to_str().unwrap(),
     ]);
-    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
     assert!(json(&js)["planarity_max_pct"].as_f64().unwrap() < 0.1);
 }
 
 #[test]
 fn hypar_scene_glides_and_keeps_corners() {
     let js = tmp("hypar.json");
-    let out = nervi(&["solve", "assets/scenes/hypar.toml", "--json", js.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = nervi(&[
+        "solve",
+        "assets/scenes/hypar.toml",
+        "--json",
+        js.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v = json(&js);
     assert!(v["planarity_max_pct"].as_f64().unwrap() < 0.5, "{v}");
     assert!(v["fixed_max_mm"].as_f64().unwrap() < 1.0, "{v}");
@@ -90,13 +109,17 @@ fn obj_input_with_constraint_list_and_weights() {
         "--constraints",
         "planarity,fairness,closeness",
         "--weights",
-        "fairness=0.01",
+        "fairness=0.01,closeness=0.01",
         "--iterations",
         "15",
         "--json",
         js.to_str().unwrap(),
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v = json(&js);
     assert!(v["planarity_max_pct"].as_f64().unwrap() < 0.1, "{v}");
     assert!(v["iterations"].as_u64().unwrap() <= 15);
@@ -121,7 +144,12 @@ fn bad_input_gives_one_line_errors() {
     let broken = tmp("broken.obj");
     std::fs::write(&broken, "v 0 0 0\nv 1 0 0\nv 0 1 nan\nf 1 2 3\n").unwrap();
     assert_one_line_error(
-        &nervi(&["solve", broken.to_str().unwrap(), "--constraints", "planarity"]),
+        &nervi(&[
+            "solve",
+            broken.to_str().unwrap(),
+            "--constraints",
+            "planarity",
+        ]),
         ":3:",
     );
     let nonmanifold = tmp("nonmanifold.obj");
@@ -131,7 +159,12 @@ fn bad_input_gives_one_line_errors() {
     )
     .unwrap();
     assert_one_line_error(
-        &nervi(&["solve", nonmanifold.to_str().unwrap(), "--constraints", "planarity"]),
+        &nervi(&[
+            "solve",
+            nonmanifold.to_str().unwrap(),
+            "--constraints",
+            "planarity",
+        ]),
         "non-manifold",
     );
     assert_one_line_error(
@@ -155,14 +188,25 @@ fn bad_input_gives_one_line_errors() {
 #[test]
 fn bench_prints_json_lines_with_timings() {
     let out = nervi(&["bench", "gp", "--grid", "10", "--iterations", "3"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
         .collect();
     assert_eq!(lines.len(), 4);
     for l in &lines[..3] {
-        for key in ["rows_ms", "assembly_ms", "factor_ms", "solve_ms", "step_ms", "factor_nnz"] {
+        for key in [
+            "rows_ms",
+            "assembly_ms",
+            "factor_ms",
+            "solve_ms",
+            "step_ms",
+            "factor_nnz",
+        ] {
             assert!(l[key].is_number(), "{key} in {l}");
         }
         // 11×11 vertices and 10×10 face normals, 3 unknowns each.

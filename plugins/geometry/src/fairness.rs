@@ -37,7 +37,10 @@ pub fn stencils(mesh: &PolyMesh) -> Vec<Stencil> {
             }
             continue;
         }
-        let all_quads = mesh.vertex_faces(v).iter().all(|&f| mesh.face_degree(f) == 4);
+        let all_quads = mesh
+            .vertex_faces(v)
+            .iter()
+            .all(|&f| mesh.face_degree(f) == 4);
         if nb.len() == 4 && all_quads {
             out.push(Stencil::SecondDifference([nb[0], v, nb[2]]));
             out.push(Stencil::SecondDifference([nb[1], v, nb[3]]));
@@ -93,14 +96,23 @@ impl Constraint for Fairness {
                     (x.position(*a) - 2.0 * x.position(*v) + x.position(*b)).length_squared()
                 }
                 Stencil::Laplacian(v, nb) => {
-                    let c = nb.iter().map(|&u| x.position(u)).sum::<nervi_core::mesh::DVec3>()
+                    let c = nb
+                        .iter()
+                        .map(|&u| x.position(u))
+                        .sum::<nervi_core::mesh::DVec3>()
                         / nb.len() as f64;
                     (x.position(*v) - c).length_squared()
                 }
             })
             .sum();
         let rms_mm = 1e3 * (sum / stencils.len() as f64).sqrt();
-        out.push(Self::NAME, "fairness_rms_mm", "fairness (RMS stencil)", rms_mm, "mm");
+        out.push(
+            Self::NAME,
+            "fairness_rms_mm",
+            "fairness (RMS stencil)",
+            rms_mm,
+            "mm",
+        );
     }
 }
 
@@ -137,7 +149,9 @@ mod tests {
         let p = &g.positions;
         let mut corner = 0;
         for s in stencils(&g.mesh) {
-            let Stencil::SecondDifference([a, v, b]) = s else { panic!() };
+            let Stencil::SecondDifference([a, v, b]) = s else {
+                panic!()
+            };
             let r = (p[a] - 2.0 * p[v] + p[b]).length();
             if r > 1e-12 {
                 // Corner: its two boundary neighbours are at right angles, |a − 2v + b| = √2 h.
@@ -157,7 +171,9 @@ mod tests {
     #[test]
     fn jacobian_matches_finite_differences() {
         let (mut app, e) = app_with_design(disk(2.0, 3, 10));
-        app.world_mut().entity_mut(e).insert(Fairness { weight: 1.0 });
+        app.world_mut()
+            .entity_mut(e)
+            .insert(Fairness { weight: 1.0 });
         check_constraint::<Fairness>(app.world(), e, FdOptions::default()).assert_ok(1e-7);
     }
 }

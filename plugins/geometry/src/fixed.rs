@@ -31,7 +31,12 @@ impl Default for HandleTargets {
     }
 }
 
-fn push_targets(x: &Vars, inv_l: f64, targets: impl Iterator<Item = (usize, DVec3)>, out: &mut Rows) {
+fn push_targets(
+    x: &Vars,
+    inv_l: f64,
+    targets: impl Iterator<Item = (usize, DVec3)>,
+    out: &mut Rows,
+) {
     for (v, t) in targets {
         let c = x.position_cols(v);
         for k in 0..3 {
@@ -61,10 +66,16 @@ impl Constraint for FixedVertices {
     }
 
     fn metrics(&self, design: &DesignRef, x: &Vars, out: &mut Metrics) {
-        if let Some(s) = design.supports() {
-            if let Some(d) = max_distance_mm(x, s.fixed().map(|v| (v, design.initial[v]))) {
-                out.push(Self::NAME, "fixed_max_mm", "max support displacement", d, "mm");
-            }
+        if let Some(s) = design.supports()
+            && let Some(d) = max_distance_mm(x, s.fixed().map(|v| (v, design.initial[v])))
+        {
+            out.push(
+                Self::NAME,
+                "fixed_max_mm",
+                "max support displacement",
+                d,
+                "mm",
+            );
         }
     }
 }
@@ -83,10 +94,10 @@ impl Constraint for HandleTargets {
     }
 
     fn metrics(&self, design: &DesignRef, x: &Vars, out: &mut Metrics) {
-        if let Some(h) = design.handles() {
-            if let Some(d) = max_distance_mm(x, h.0.iter().copied()) {
-                out.push(Self::NAME, "handles_max_mm", "max handle distance", d, "mm");
-            }
+        if let Some(h) = design.handles()
+            && let Some(d) = max_distance_mm(x, h.0.iter().copied())
+        {
+            out.push(Self::NAME, "handles_max_mm", "max handle distance", d, "mm");
         }
     }
 }
@@ -94,8 +105,8 @@ impl Constraint for HandleTargets {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testutil::*;
     use crate::Fairness;
+    use crate::testutil::*;
     use nervi_core::mesh::primitives::quad_grid;
     use nervi_core::solver::fd::{FdOptions, check_constraint};
 

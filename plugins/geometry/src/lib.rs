@@ -12,12 +12,12 @@ pub mod fixed;
 pub mod gliding;
 pub mod planarity;
 
-// pub use circular::Circularity;
-// pub use closeness::Closeness;
-// pub use conical::Conical;
+pub use circular::Circularity;
+pub use closeness::Closeness;
+pub use conical::Conical;
 pub use fairness::Fairness;
 pub use fixed::{FixedVertices, HandleTargets};
-// pub use gliding::Gliding;
+pub use gliding::Gliding;
 pub use planarity::Planarity;
 
 use bevy_app::{App, Plugin};
@@ -36,11 +36,11 @@ impl Plugin for NerviGeometryPlugin {
     fn build(&self, app: &mut App) {
         app.add_constraint::<FixedVertices>()
             .add_constraint::<HandleTargets>()
-            // .add_constraint::<Gliding>()
+            .add_constraint::<Gliding>()
             .add_constraint::<Planarity>()
-            // .add_constraint::<Circularity>()
-            // .add_constraint::<Conical>()
-            // .add_energy::<Closeness>()
+            .add_constraint::<Circularity>()
+            .add_constraint::<Conical>()
+            .add_energy::<Closeness>()
             .add_energy::<Fairness>();
     }
 }

@@ -44,7 +44,10 @@ pub fn planarity_error_pct(mesh: &PolyMesh, p: &[DVec3], f: usize) -> f64 {
         k => {
             let n = mesh.face_normal(p, f);
             let c = mesh.face_centroid(p, f);
-            let dev = face.iter().map(|&v| (p[v] - c).dot(n).abs()).fold(0.0, f64::max);
+            let dev = face
+                .iter()
+                .map(|&v| (p[v] - c).dot(n).abs())
+                .fold(0.0, f64::max);
             let diag: f64 = (0..k)
                 .map(|i| (p[face[i]] - p[face[(i + k / 2) % k]]).length())
                 .sum::<f64>()
@@ -136,8 +139,20 @@ impl Constraint for Planarity {
 
     fn metrics(&self, design: &DesignRef, x: &Vars, out: &mut Metrics) {
         if let Some((max, mean)) = planarity_stats(design.mesh, &x.positions()) {
-            out.push(Self::NAME, "planarity_max_pct", "max planarity error", max, "%");
-            out.push(Self::NAME, "planarity_mean_pct", "mean planarity error", mean, "%");
+            out.push(
+                Self::NAME,
+                "planarity_max_pct",
+                "max planarity error",
+                max,
+                "%",
+            );
+            out.push(
+                Self::NAME,
+                "planarity_mean_pct",
+                "mean planarity error",
+                mean,
+                "%",
+            );
         }
     }
 }
@@ -145,8 +160,8 @@ impl Constraint for Planarity {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testutil::*;
     use crate::FixedVertices;
+    use crate::testutil::*;
     use nervi_core::mesh::primitives::{noisy_quad_dome, quad_grid};
     use nervi_core::solver::fd::{FdOptions, check_constraint};
 
@@ -170,7 +185,9 @@ mod tests {
     fn jacobian_matches_finite_differences() {
         let data = noisy_quad_dome(4, 10.0, 3);
         let (mut app, e) = app_with_design(data);
-        app.world_mut().entity_mut(e).insert(Planarity { weight: 1.0 });
+        app.world_mut()
+            .entity_mut(e)
+            .insert(Planarity { weight: 1.0 });
         let r = check_constraint::<Planarity>(app.world(), e, FdOptions::default());
         assert!(r.max_residual > 1e-3);
         r.assert_ok(1e-6);
@@ -186,7 +203,10 @@ mod tests {
             supports.0[v] = Support::Fixed;
         }
         let (initial_max, _) = planarity_stats(&data.mesh, &data.positions).unwrap();
-        assert!(initial_max > 2.0, "input should be far from planar: {initial_max}");
+        assert!(
+            initial_max > 2.0,
+            "input should be far from planar: {initial_max}"
+        );
         let (mut app, e) = app_with_design(data);
         app.world_mut().entity_mut(e).insert((
             supports,
@@ -196,7 +216,11 @@ mod tests {
         let stats = run(&mut app, e, 8);
         let m = app.world().get::<Metrics>(e).unwrap();
         let max = m.get("planarity_max_pct").unwrap();
-        assert!(max < 1e-6, "max planarity {max}% after {} steps", stats.iterations);
+        assert!(
+            max < 1e-6,
+            "max planarity {max}% after {} steps",
+            stats.iterations
+        );
         assert!(m.get("fixed_max_mm").unwrap() < 1e-3);
     }
 }

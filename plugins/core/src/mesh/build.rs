@@ -1,6 +1,6 @@
 //! Construction and validation of [`PolyMesh`] in O(n log n) (one sort of edge keys).
 
-use super::{MeshError, NO_FACE, PolyMesh};
+use super::{MeshError, NO_FACE, PolyMesh, TopologyId};
 
 /// Marks "not set yet" in the u32 index arrays.
 const UNSET: u32 = u32::MAX;
@@ -162,6 +162,7 @@ impl PolyMesh {
             vertex_he,
             edge_he,
             boundary_loops: Vec::new(),
+            topology_id: TopologyId::next(),
         };
         // A single fan around v reaches all of v's corners; fewer means several fans.
         for (v, &c) in corners.iter().enumerate() {

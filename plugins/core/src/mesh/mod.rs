@@ -74,9 +74,34 @@ pub struct PolyMesh {
     vertex_he: Vec<u32>,
     edge_he: Vec<u32>,
     boundary_loops: Vec<Vec<usize>>,
+    topology_id: TopologyId,
+}
+
+/// Identity of a mesh's topology, for caches of derived data (stencils, trees) in constraints.
+/// A `PolyMesh` is never mutated after construction, so clones share the id. Equality of meshes
+/// ignores it: two meshes built from the same faces are equal.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct TopologyId(u64);
+
+impl TopologyId {
+    pub(crate) fn next() -> Self {
+        static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+        Self(NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed))
+    }
+}
+
+impl PartialEq for TopologyId {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 impl PolyMesh {
+    /// See [`TopologyId`]: equal ids mean identical topology.
+    pub fn topology_id(&self) -> u64 {
+        self.topology_id.0
+    }
+
     pub fn n_vertices(&self) -> usize {
         self.n_vertices
     }

@@ -281,11 +281,23 @@ pub fn add_noise(positions: &mut [DVec3], amplitude: f64, seed: u64, keep: impl 
     }
 }
 
-/// The benchmark/test dome: n×n quad faces over a square of side `span`, rise `span/5`,
-/// interior vertices perturbed by noise of amplitude 0.1 × (span/n); boundary vertices exact.
+/// Translational dome rise·(1 − ½(2x/span_x)² − ½(2y/span_y)²): an elliptic paraboloid, the
+/// sum of a function of x and one of y, so its grid quads are exactly planar (a PQ mesh).
+/// Height `rise` at the centre, `rise/2` at mid-edges, 0 at the corners: the edges are arches.
+pub fn translational_dome_height(span_x: f64, span_y: f64, rise: f64) -> impl Fn(f64, f64) -> f64 {
+    move |x, y| {
+        let (u, v) = (2.0 * x / span_x, 2.0 * y / span_y);
+        rise * (1.0 - 0.5 * u * u - 0.5 * v * v)
+    }
+}
+
+/// The benchmark/test dome: n×n quad faces over a square of side `span` on the translational
+/// dome of rise `span/5` (so a planar-quad solution exists next to it: a dome whose whole
+/// boundary is flat and fixed admits no planar quads but the flat plane), interior vertices
+/// perturbed by noise of amplitude 0.1 × (span/n); boundary vertices exact.
 pub fn noisy_quad_dome(n: usize, span: f64, seed: u64) -> MeshData {
     let mut data = quad_grid(n, n, span, span);
-    lift(&mut data, dome_height(span, span, span / 5.0));
+    lift(&mut data, translational_dome_height(span, span, span / 5.0));
     let mesh = &data.mesh;
     add_noise(&mut data.positions, 0.1 * span / n as f64, seed, |v| {
         mesh.is_boundary_vertex(v)
@@ -611,7 +623,10 @@ mod tests {
         assert_eq!(d.positions, noisy_quad_dome(n, span, 42).positions);
         assert_ne!(d.positions, noisy_quad_dome(n, span, 43).positions);
         let mut clean = quad_grid(n, n, span, span);
-        lift(&mut clean, dome_height(span, span, span / 5.0));
+        lift(
+            &mut clean,
+            translational_dome_height(span, span, span / 5.0),
+        );
         assert_eq!(clean.positions[60].z, 4.0); // centre vertex (5, 5)
         let amp = 0.1 * span / n as f64;
         for v in 0..d.mesh.n_vertices() {
@@ -623,5 +638,24 @@ mod tests {
                 assert!(dv != DVec3::ZERO && dv.abs().max_element() <= amp + 1e-14);
             }
         }
+    }
+
+    #[test]
+    fn translational_dome_grid_is_a_planar_quad_mesh() {
+        let (n, span) = (8, 20.0);
+        let mut d = quad_grid(n, n, span, span);
+        lift(&mut d, translational_dome_height(span, span, 4.0));
+        assert_eq!(d.positions[0].z, 0.0); // corner
+        assert_eq!(d.positions[n / 2].z, 2.0); // mid-edge
+        for f in 0..d.mesh.n_faces() {
+            let q: Vec<DVec3> = d.mesh.face(f).iter().map(|&v| d.positions[v]).collect();
+            let vol = (q[1] - q[0]).cross(q[2] - q[0]).dot(q[3] - q[0]);
+            assert!(vol.abs() < 1e-12, "face {f}: {vol}");
+        }
+        // The product dome (flat boundary) is not: its quads are twisted.
+        let mut p = quad_grid(n, n, span, span);
+        lift(&mut p, dome_height(span, span, 4.0));
+        let q: Vec<DVec3> = p.mesh.face(0).iter().map(|&v| p.positions[v]).collect();
+        assert!((q[1] - q[0]).cross(q[2] - q[0]).dot(q[3] - q[0]).abs() > 1e-3);
     }
 }

@@ -234,7 +234,14 @@ mod tests {
                 tol: 1e-10,
                 max_iter: 5,
             };
-            let it = pcg((&p, &vals), &mut f, &b, &mut y2, limits, &mut CgScratch::default());
+            let it = pcg(
+                (&p, &vals),
+                &mut f,
+                &b,
+                &mut y2,
+                limits,
+                &mut CgScratch::default(),
+            );
             assert!(matches!(it, Some(1) | Some(2)), "{it:?}");
         }
     }
@@ -247,5 +254,39 @@ mod tests {
         }
         let mut f = Factor::analyse(&p, Ordering::Amd).unwrap();
         assert!(f.factorize(&p, &vals).is_err());
+    }
+}
+
+#[cfg(test)]
+mod ordering_tests {
+    use super::super::normal::{NormalPattern, RowPattern};
+    use super::*;
+
+    #[test]
+    fn print_fill() {
+        let m = 60;
+        let mut rows = RowPattern::default();
+        for j in 0..m {
+            for i in 0..m {
+                let v = (i + j * m) as u32;
+                if i + 1 < m {
+                    rows.cols.extend([v, v + 1]);
+                    rows.ends.push(rows.cols.len() as u32);
+                }
+                if j + 1 < m {
+                    rows.cols.extend([v, v + m as u32]);
+                    rows.ends.push(rows.cols.len() as u32);
+                }
+            }
+        }
+        let p = NormalPattern::new(m * m, &rows);
+        for o in [Ordering::Amd, Ordering::NestedDissection] {
+            let f = Factor::analyse(&p, o).unwrap();
+            let simp = matches!(
+                f.symbolic.raw(),
+                faer::sparse::linalg::cholesky::SymbolicCholeskyRaw::Simplicial(_)
+            );
+            eprintln!("{o:?} {} simplicial {simp}", f.nnz());
+        }
     }
 }

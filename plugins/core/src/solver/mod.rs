@@ -5,6 +5,7 @@
 //! with a sparse Cholesky whose symbolic analysis is kept while the pattern is, and writes the
 //! positions back into the design's [`Positions`].
 
+pub mod cache;
 pub mod factor;
 pub mod fd;
 pub mod layout;
@@ -15,11 +16,14 @@ pub mod rows;
 pub mod settings;
 pub mod term;
 
+pub use cache::TopologyCache;
 pub use factor::Ordering;
 pub use layout::{Block, Layout, LayoutBuilder, POSITIONS};
 pub use projection::{GuidedProjection, SolveError, StepReport};
 pub use rows::{RowSink, Rows};
-pub use settings::{Design, SolverSettings, SolverStats, StepTimings, TermResidual};
+pub use settings::{
+    Design, DesignSettings, SolverSettings, SolverStats, StepTimings, TermResidual,
+};
 pub use term::{Constraint, DesignRef, DynTerm, NerviAppExt, TermKind, TermRegistry, Vars, cols3};
 
 use crate::schema::{Metrics, Positions};
@@ -37,10 +41,7 @@ pub fn step_design(world: &mut World, entity: Entity) -> Result<StepReport, Solv
     world.init_resource::<SolverStates>();
     world.init_resource::<TermRegistry>();
     world.init_resource::<SolverSettings>();
-    let settings = world
-        .get::<SolverSettings>(entity)
-        .cloned()
-        .unwrap_or_else(|| world.resource::<SolverSettings>().clone());
+    let settings = SolverSettings::of(world, entity);
     let result = world.resource_scope(|world, mut states: Mut<SolverStates>| {
         let registry = world.resource::<TermRegistry>();
         let gp = states.0.entry(entity).or_default();
@@ -95,10 +96,7 @@ pub fn guided_projection_system(world: &mut World) {
         .map(|(e, _)| e)
         .collect();
     for entity in running {
-        let steps = world
-            .get::<SolverSettings>(entity)
-            .map(|s| s.steps_per_frame)
-            .unwrap_or_else(|| world.resource::<SolverSettings>().steps_per_frame);
+        let steps = SolverSettings::of(world, entity).steps_per_frame;
         for _ in 0..steps.max(1) {
             match step_design(world, entity) {
                 Ok(r) if r.converged => break,

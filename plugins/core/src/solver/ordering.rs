@@ -181,7 +181,10 @@ mod tests {
         assert!(inv.iter().enumerate().all(|(old, &new)| fwd[new] == old));
         // The top separator (ordered last) is one BFS level: at most ~2 grid lines long.
         let last = &fwd[m * m - m..];
-        let span = |k: usize| last.iter().map(move |&v| if k == 0 { v % m } else { v / m });
+        let span = |k: usize| {
+            last.iter()
+                .map(move |&v| if k == 0 { v % m } else { v / m })
+        };
         let spread = (0..2)
             .map(|k| span(k).max().unwrap() - span(k).min().unwrap())
             .min()

@@ -77,7 +77,9 @@ pub struct GuidedProjection {
     y: Vec<f64>,
     cg: CgScratch,
     stats: SolverStats,
+    /// ε in use, and the setting it started from (see `step`).
     epsilon: f64,
+    base_epsilon: f64,
     /// The factor holds a numeric factorization of this pattern (usable as preconditioner).
     numeric_valid: bool,
 }
@@ -178,7 +180,9 @@ impl GuidedProjection {
         for (v, p) in pos.0.iter().enumerate() {
             self.x[pb.col(v, 0)..pb.col(v, 0) + 3].copy_from_slice(&p.to_array());
         }
-        if self.epsilon == 0.0 {
+        // ε follows the settings; a raise after a failed factorization decays back step by step.
+        if self.base_epsilon != settings.epsilon {
+            self.base_epsilon = settings.epsilon;
             self.epsilon = settings.epsilon;
         }
         let design = DesignRef {
@@ -316,6 +320,9 @@ impl GuidedProjection {
                 raised += 1;
                 self.stats.epsilon_raises += 1;
             }
+            if raised == 0 {
+                self.epsilon = (self.epsilon / EPSILON_RAISE).max(self.base_epsilon);
+            }
             self.numeric_valid = true;
             self.stats.factorizations += 1;
             factor_ms = ms(t);
@@ -417,7 +424,7 @@ impl GuidedProjection {
         self.factor = None;
         self.row_pattern.clear();
         self.stats = SolverStats::default();
-        self.epsilon = 0.0;
+        self.base_epsilon = f64::NAN; // forces ε to be taken from the settings
     }
 }
 

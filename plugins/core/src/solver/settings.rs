@@ -4,9 +4,8 @@ use super::factor::Ordering;
 use super::term::TermKind;
 use bevy_ecs::prelude::*;
 
-/// Guided-projection settings (thesis eq. 4.6). A resource holds the defaults; a component of
-/// the same type on a design overrides them for that design.
-/// (In bevy 0.19 a `Resource` is also a `Component`.)
+/// Guided-projection settings (thesis eq. 4.6). The resource holds the defaults; a
+/// [`DesignSettings`] component on a design overrides them for that design.
 #[derive(Resource, Debug, Clone, PartialEq)]
 pub struct SolverSettings {
     /// ε: weight of the regularizer ‖y − yₖ‖² (unknowns in units of the mean edge length).
@@ -43,6 +42,24 @@ impl Default for SolverSettings {
             cg_tolerance: 1e-9,
             cg_max_iterations: 12,
             ordering: Ordering::Amd,
+        }
+    }
+}
+
+/// Per-design solver settings. A separate type because in bevy 0.19 a `Resource` type put on
+/// an ordinary entity is removed again (resources are entities marked `IsResource`).
+#[derive(Component, Debug, Clone, PartialEq, Default)]
+pub struct DesignSettings(pub SolverSettings);
+
+impl SolverSettings {
+    /// The settings that apply to `entity`: its [`DesignSettings`], else the resource.
+    pub fn of(world: &World, entity: Entity) -> SolverSettings {
+        match world.get::<DesignSettings>(entity) {
+            Some(s) => s.0.clone(),
+            None => world
+                .get_resource::<SolverSettings>()
+                .cloned()
+                .unwrap_or_default(),
         }
     }
 }

@@ -1,8 +1,8 @@
 //! Solver tests with hand-computable answers, using small test-only constraints.
 
 use super::*;
-use crate::mesh::primitives::quad_grid;
 use crate::mesh::DVec3;
+use crate::mesh::primitives::quad_grid;
 use crate::schema::Positions;
 use bevy_app::App;
 
@@ -43,7 +43,14 @@ impl Constraint for EdgeLength {
         let (c0, c1) = (x.position_cols(0), x.position_cols(1));
         let g = 2.0 * e / l2;
         out.push(
-            &[(c1[0], g.x), (c1[1], g.y), (c1[2], g.z), (c0[0], -g.x), (c0[1], -g.y), (c0[2], -g.z)],
+            &[
+                (c1[0], g.x),
+                (c1[1], g.y),
+                (c1[2], g.z),
+                (c0[0], -g.x),
+                (c0[1], -g.y),
+                (c0[2], -g.z),
+            ],
             (e.length_squared() - self.len * self.len) / l2,
         );
     }
@@ -83,7 +90,10 @@ fn one_linear_step_matches_the_regularized_least_squares_formula() {
     let g = quad_grid(2, 2, 2.0, 2.0); // unit edges: L = 1
     let x0: Vec<f64> = g.positions.iter().map(|p| p.x).collect();
     let e = spawn_design(app.world_mut(), "t", g);
-    app.world_mut().entity_mut(e).insert(PinX { target: 3.0, w: 2.0 });
+    app.world_mut().entity_mut(e).insert(PinX {
+        target: 3.0,
+        w: 2.0,
+    });
     let eps = app.world().resource::<SolverSettings>().epsilon;
     step_design(app.world_mut(), e).unwrap();
     let p = &app.world().get::<Positions>(e).unwrap().0;
@@ -99,7 +109,9 @@ fn quadratic_constraint_converges_and_stops_early() {
     let mut app = app();
     let g = quad_grid(1, 1, 1.0, 1.0);
     let e = spawn_design(app.world_mut(), "t", g);
-    app.world_mut().entity_mut(e).insert(EdgeLength { len: 1.5 });
+    app.world_mut()
+        .entity_mut(e)
+        .insert(EdgeLength { len: 1.5 });
     let stats = solve(app.world_mut(), e, 30, |_| {}).unwrap();
     assert!(stats.converged, "{stats:?}");
     assert!(stats.iterations < 15, "{}", stats.iterations);
@@ -107,8 +119,14 @@ fn quadratic_constraint_converges_and_stops_early() {
     assert!((m.get("edge_length_m").unwrap() - 1.5).abs() < 1e-6);
     // The minimal-change solution moves both ends symmetrically along the edge (x axis).
     let p = &app.world().get::<Positions>(e).unwrap().0;
-    assert!((p[0].x + 0.75).abs() < 1e-5 && (p[1].x - 0.75).abs() < 1e-5, "{p:?}");
-    assert!((p[0].y + 0.5).abs() < 1e-9 && (p[1].y + 0.5).abs() < 1e-9, "{p:?}");
+    assert!(
+        (p[0].x + 0.75).abs() < 1e-5 && (p[1].x - 0.75).abs() < 1e-5,
+        "{p:?}"
+    );
+    assert!(
+        (p[0].y + 0.5).abs() < 1e-9 && (p[1].y + 0.5).abs() < 1e-9,
+        "{p:?}"
+    );
 }
 
 #[test]
@@ -130,20 +148,31 @@ fn not_positive_definite_raises_epsilon_and_reports_it() {
 fn reused_factor_gives_the_direct_solution() {
     let run = |reuse: bool| {
         let mut app = app();
-        app.world_mut().resource_mut::<SolverSettings>().reuse_factorization = reuse;
+        app.world_mut()
+            .resource_mut::<SolverSettings>()
+            .reuse_factorization = reuse;
         let e = spawn_design(app.world_mut(), "t", quad_grid(3, 3, 3.0, 3.0));
-        app.world_mut().entity_mut(e).insert(EdgeLength { len: 2.0 });
+        app.world_mut()
+            .entity_mut(e)
+            .insert(EdgeLength { len: 2.0 });
         let mut refactored = Vec::new();
         for _ in 0..4 {
             refactored.push(step_design(app.world_mut(), e).unwrap().refactored);
         }
-        (app.world().get::<Positions>(e).unwrap().0.clone(), refactored)
+        (
+            app.world().get::<Positions>(e).unwrap().0.clone(),
+            refactored,
+        )
     };
     let (direct, r1) = run(false);
     let (reused, r2) = run(true);
     assert!(r1.iter().all(|&r| r));
     assert!(r2[0] && r2[1..].iter().any(|&r| !r), "{r2:?}");
-    let diff = direct.iter().zip(&reused).map(|(a, b)| (*a - *b).length()).fold(0.0, f64::max);
+    let diff = direct
+        .iter()
+        .zip(&reused)
+        .map(|(a, b)| (*a - *b).length())
+        .fold(0.0, f64::max);
     assert!(diff < 1e-6, "{diff}");
 }
 
@@ -151,15 +180,27 @@ fn reused_factor_gives_the_direct_solution() {
 fn pattern_change_redoes_the_symbolic_analysis_only_then() {
     let mut app = app();
     let e = spawn_design(app.world_mut(), "t", quad_grid(2, 2, 2.0, 2.0));
-    app.world_mut().entity_mut(e).insert(PinX { target: 1.0, w: 1.0 });
+    app.world_mut().entity_mut(e).insert(PinX {
+        target: 1.0,
+        w: 1.0,
+    });
     for _ in 0..3 {
         step_design(app.world_mut(), e).unwrap();
     }
-    assert_eq!(app.world().get::<SolverStats>(e).unwrap().symbolic_analyses, 1);
-    app.world_mut().entity_mut(e).insert(EdgeLength { len: 1.0 });
+    assert_eq!(
+        app.world().get::<SolverStats>(e).unwrap().symbolic_analyses,
+        1
+    );
+    app.world_mut()
+        .entity_mut(e)
+        .insert(EdgeLength { len: 1.0 });
     step_design(app.world_mut(), e).unwrap();
     let s = app.world().get::<SolverStats>(e).unwrap();
-    assert_eq!((s.symbolic_analyses, s.iterations), (1, 1), "layout rebuilt: fresh stats");
+    assert_eq!(
+        (s.symbolic_analyses, s.iterations),
+        (1, 1),
+        "layout rebuilt: fresh stats"
+    );
     assert_eq!(s.terms.len(), 2);
 }
 
@@ -168,23 +209,42 @@ fn bad_designs_are_errors_and_leave_positions_alone() {
     let mut app = app();
     let e = spawn_design(app.world_mut(), "t", quad_grid(1, 1, 1.0, 1.0));
     assert_eq!(step_design(app.world_mut(), e), Err(SolveError::NoTerms));
-    app.world_mut().entity_mut(e).insert(PinX { target: 1.0, w: f64::NAN });
-    assert!(matches!(step_design(app.world_mut(), e), Err(SolveError::BadWeight { .. })));
-    app.world_mut().entity_mut(e).insert(PinX { target: f64::INFINITY, w: 1.0 });
+    app.world_mut().entity_mut(e).insert(PinX {
+        target: 1.0,
+        w: f64::NAN,
+    });
+    assert!(matches!(
+        step_design(app.world_mut(), e),
+        Err(SolveError::BadWeight { .. })
+    ));
+    app.world_mut().entity_mut(e).insert(PinX {
+        target: f64::INFINITY,
+        w: 1.0,
+    });
     assert!(matches!(
         step_design(app.world_mut(), e),
         Err(SolveError::NonFiniteRow { term: "pin_x", .. })
     ));
     let before = app.world().get::<Positions>(e).unwrap().clone();
     assert_eq!(
-        app.world().get::<SolverStats>(e).unwrap().last_error.as_deref(),
+        app.world()
+            .get::<SolverStats>(e)
+            .unwrap()
+            .last_error
+            .as_deref(),
         Some("constraint `pin_x` produced a non-finite row (at row 0); check its inputs")
     );
     app.world_mut().get_mut::<Positions>(e).unwrap().0[2] = DVec3::new(f64::NAN, 0.0, 0.0);
-    assert_eq!(step_design(app.world_mut(), e), Err(SolveError::NonFinitePosition(2)));
+    assert_eq!(
+        step_design(app.world_mut(), e),
+        Err(SolveError::NonFinitePosition(2))
+    );
     assert!(before.0.iter().all(|p| p.is_finite()));
     let no_design = app.world_mut().spawn_empty().id();
-    assert_eq!(step_design(app.world_mut(), no_design), Err(SolveError::NotADesign(no_design)));
+    assert_eq!(
+        step_design(app.world_mut(), no_design),
+        Err(SolveError::NotADesign(no_design))
+    );
 }
 
 #[test]
@@ -193,7 +253,10 @@ fn update_system_steps_running_designs_only() {
     let a = spawn_design(app.world_mut(), "a", quad_grid(1, 1, 1.0, 1.0));
     let b = spawn_design(app.world_mut(), "b", quad_grid(1, 1, 1.0, 1.0));
     for e in [a, b] {
-        app.world_mut().entity_mut(e).insert(PinX { target: 2.0, w: 1.0 });
+        app.world_mut().entity_mut(e).insert(PinX {
+            target: 2.0,
+            w: 1.0,
+        });
     }
     app.world_mut().get_mut::<Design>(a).unwrap().running = true;
     app.update();
