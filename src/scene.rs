@@ -107,6 +107,8 @@ pub struct SolverSpec {
     pub reuse_factorization: Option<bool>,
     /// "amd" or "nested_dissection".
     pub ordering: Option<String>,
+    /// Solve only the non-position unknowns (e.g. force densities of a given geometry).
+    pub freeze_positions: Option<bool>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -379,6 +381,9 @@ fn settings(s: &SolverSpec) -> Result<SolverSettings, String> {
     }
     if let Some(r) = s.reuse_factorization {
         out.reuse_factorization = r;
+    }
+    if let Some(f) = s.freeze_positions {
+        out.freeze_positions = f;
     }
     if let Some(o) = &s.ordering {
         out.ordering = parse_ordering(o)?;

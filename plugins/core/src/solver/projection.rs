@@ -211,6 +211,11 @@ impl GuidedProjection {
         let mut residuals = Vec::with_capacity(terms.len());
         self.w.clear();
         self.r.clear();
+        let frozen_end = if settings.freeze_positions {
+            layout.positions().len
+        } else {
+            0
+        };
         for (rows, t) in self.rows.iter().zip(&terms) {
             let weight = match t.kind {
                 TermKind::Constraint => t.term.weight(),
@@ -223,7 +228,13 @@ impl GuidedProjection {
                     let end = end as usize;
                     for a in start..end {
                         let c = chunk.cols[a] as usize;
-                        self.w.push(weight * chunk.vals[a] * self.scales[c]);
+                        // A frozen unknown gets no entries: only ε² on its diagonal, so d = 0.
+                        let live = c >= frozen_end;
+                        self.w.push(if live {
+                            weight * chunk.vals[a] * self.scales[c]
+                        } else {
+                            0.0
+                        });
                         self.pattern_scratch.cols.push(c as u32);
                     }
                     // Row of the increment: ∇φᵀd = −φ(xₖ).

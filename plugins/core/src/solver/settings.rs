@@ -27,6 +27,9 @@ pub struct SolverSettings {
     /// CG iterations after which a fresh factorization is cheaper.
     pub cg_max_iterations: usize,
     pub ordering: Ordering,
+    /// Keep every vertex where it is and solve only the other unknowns (force-finding on a
+    /// given geometry: the equilibrium check of someone else's design).
+    pub freeze_positions: bool,
 }
 
 impl Default for SolverSettings {
@@ -42,6 +45,7 @@ impl Default for SolverSettings {
             cg_tolerance: 1e-9,
             cg_max_iterations: 12,
             ordering: Ordering::Amd,
+            freeze_positions: false,
         }
     }
 }

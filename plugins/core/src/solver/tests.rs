@@ -264,3 +264,22 @@ fn update_system_steps_running_designs_only() {
     assert_eq!(app.world().get::<SolverStats>(a).unwrap().iterations, 2);
     assert_eq!(app.world().get::<SolverStats>(b).unwrap().iterations, 0);
 }
+
+#[test]
+fn frozen_positions_do_not_move() {
+    let mut app = app();
+    let e = spawn_design(app.world_mut(), "t", quad_grid(1, 1, 1.0, 1.0));
+    app.world_mut().entity_mut(e).insert((
+        EdgeLength { len: 2.0 },
+        DesignSettings(SolverSettings {
+            freeze_positions: true,
+            ..Default::default()
+        }),
+    ));
+    let before = app.world().get::<Positions>(e).unwrap().clone();
+    step_design(app.world_mut(), e).unwrap();
+    assert_eq!(app.world().get::<Positions>(e).unwrap(), &before);
+    // The residual is reported, not hidden: (1² − 2²)/L² with L = 1.
+    let s = app.world().get::<SolverStats>(e).unwrap();
+    assert!((s.terms[0].max - 3.0).abs() < 1e-12, "{:?}", s.terms);
+}
