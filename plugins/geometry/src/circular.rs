@@ -10,11 +10,13 @@
 //! Circularity works alone; with Planarity present they only weight planarity a little more.
 //! Triangles are always circular and get no rows.
 
-use crate::planarity::{FACE_NORMALS, declare_face_normals, init_face_normals};
+use crate::planarity::{
+    FACE_NORMALS, declare_face_normals, init_face_normals, push_face_plane_rows,
+};
 use bevy_ecs::prelude::*;
 use nervi_core::mesh::{DVec3, PolyMesh};
 use nervi_core::prelude::*;
-use nervi_core::solver::{Block, RowSink, cols3};
+use nervi_core::solver::cols3;
 
 /// Block of circle centres, 3 per face (unused for triangles).
 pub const FACE_CIRCLE_CENTRES: &str = "face_circle_centres";
@@ -104,44 +106,6 @@ pub fn circularity_stats(mesh: &PolyMesh, p: &[DVec3]) -> Option<(f64, f64)> {
     }
     let max = errs.iter().copied().fold(0.0, f64::max);
     Some((max, errs.iter().sum::<f64>() / errs.len() as f64))
-}
-
-/// Planarity rows of face `f` exactly as [`crate::Planarity`] writes them: nᶠ·(vₖ₊₁ − vₖ)/L = 0
-/// per edge and nᶠ·nᶠ − 1 = 0 (shared by Circularity and Conical, which imply planar faces).
-pub(crate) fn push_face_plane_rows(
-    x: &Vars,
-    nb: &Block,
-    f: usize,
-    inv_l: f64,
-    out: &mut RowSink,
-    face: &[usize],
-) {
-    let n = x.vec3(nb, f);
-    let nc = cols3(nb, f);
-    let g = n * inv_l;
-    for k in 0..face.len() {
-        let (i, j) = (face[k], face[(k + 1) % face.len()]);
-        let e = (x.position(j) - x.position(i)) * inv_l;
-        let (ci, cj) = (x.position_cols(i), x.position_cols(j));
-        out.push(
-            &[
-                (nc[0], e.x),
-                (nc[1], e.y),
-                (nc[2], e.z),
-                (cj[0], g.x),
-                (cj[1], g.y),
-                (cj[2], g.z),
-                (ci[0], -g.x),
-                (ci[1], -g.y),
-                (ci[2], -g.z),
-            ],
-            n.dot(e),
-        );
-    }
-    out.push(
-        &[(nc[0], 2.0 * n.x), (nc[1], 2.0 * n.y), (nc[2], 2.0 * n.z)],
-        n.length_squared() - 1.0,
-    );
 }
 
 impl Constraint for Circularity {

@@ -17,8 +17,9 @@
 //! the spread of the normals' angles to the best axis, measures what the rows enforce.
 //! Only interior vertices of valence 4 whose faces are all quads get cone rows.
 
-use crate::circular::push_face_plane_rows;
-use crate::planarity::{FACE_NORMALS, declare_face_normals, init_face_normals};
+use crate::planarity::{
+    FACE_NORMALS, declare_face_normals, init_face_normals, push_face_plane_rows,
+};
 use bevy_ecs::prelude::*;
 use glam::DMat3;
 use nervi_core::mesh::{DVec3, PolyMesh};

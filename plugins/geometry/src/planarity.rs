@@ -5,7 +5,7 @@
 use bevy_ecs::prelude::*;
 use nervi_core::mesh::{DVec3, PolyMesh};
 use nervi_core::prelude::*;
-use nervi_core::solver::{Block, cols3};
+use nervi_core::solver::{Block, RowSink, cols3};
 
 /// Name of the shared block of per-face unit normals.
 pub const FACE_NORMALS: &str = "face_normals";
@@ -84,6 +84,44 @@ pub fn init_face_normals(design: &DesignRef, layout: &Layout, x: &mut [f64]) {
     }
 }
 
+/// The planarity rows of face `f`: nᶠ·(vₖ₊₁ − vₖ)/L = 0 per edge and nᶠ·nᶠ − 1 = 0. Shared with
+/// Circularity and Conical, which imply planar faces.
+pub fn push_face_plane_rows(
+    x: &Vars,
+    nb: &Block,
+    f: usize,
+    inv_l: f64,
+    out: &mut RowSink,
+    face: &[usize],
+) {
+    let n = x.vec3(nb, f);
+    let nc = cols3(nb, f);
+    let g = n * inv_l;
+    for k in 0..face.len() {
+        let (i, j) = (face[k], face[(k + 1) % face.len()]);
+        let e = (x.position(j) - x.position(i)) * inv_l;
+        let (ci, cj) = (x.position_cols(i), x.position_cols(j));
+        out.push(
+            &[
+                (nc[0], e.x),
+                (nc[1], e.y),
+                (nc[2], e.z),
+                (cj[0], g.x),
+                (cj[1], g.y),
+                (cj[2], g.z),
+                (ci[0], -g.x),
+                (ci[1], -g.y),
+                (ci[2], -g.z),
+            ],
+            n.dot(e),
+        );
+    }
+    out.push(
+        &[(nc[0], 2.0 * n.x), (nc[1], 2.0 * n.y), (nc[2], 2.0 * n.z)],
+        n.length_squared() - 1.0,
+    );
+}
+
 impl Constraint for Planarity {
     const NAME: &'static str = "planarity";
 
@@ -105,35 +143,9 @@ impl Constraint for Planarity {
         let inv_l = 1.0 / design.length_scale;
         out.par_fill(mesh.n_faces(), |f, out| {
             let face = mesh.face(f);
-            if face.len() < 4 {
-                return;
+            if face.len() >= 4 {
+                push_face_plane_rows(x, nb, f, inv_l, out, face);
             }
-            let n = x.vec3(nb, f);
-            let nc = cols3(nb, f);
-            for k in 0..face.len() {
-                let (i, j) = (face[k], face[(k + 1) % face.len()]);
-                let e = (x.position(j) - x.position(i)) * inv_l;
-                let (ci, cj) = (x.position_cols(i), x.position_cols(j));
-                let g = n * inv_l;
-                out.push(
-                    &[
-                        (nc[0], e.x),
-                        (nc[1], e.y),
-                        (nc[2], e.z),
-                        (cj[0], g.x),
-                        (cj[1], g.y),
-                        (cj[2], g.z),
-                        (ci[0], -g.x),
-                        (ci[1], -g.y),
-                        (ci[2], -g.z),
-                    ],
-                    n.dot(e),
-                );
-            }
-            out.push(
-                &[(nc[0], 2.0 * n.x), (nc[1], 2.0 * n.y), (nc[2], 2.0 * n.z)],
-                n.length_squared() - 1.0,
-            );
         });
     }
 
