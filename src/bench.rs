@@ -89,6 +89,10 @@ pub fn run_gp(b: &GpBench, mut line: impl FnMut(Value)) -> Result<(), String> {
         "amortized_step_ms": amortized,
         "refactoring_step_ms": if refactored_steps.is_empty() { Value::Null } else { json!(refactor_step) },
         "numeric_factor_ms": factor_ms,
+        // A refactoring step against its own numeric factorization (same matrix, same moment).
+        "step_over_own_factor": if refactored_steps.is_empty() { Value::Null } else {
+            json!(refactored_steps.iter().map(|t| t.step_ms / t.factor_ms).sum::<f64>() / refactored_steps.len() as f64)
+        },
         "step_over_factor": refactor_step / factor_ms,
         "amortized_over_factor": amortized / factor_ms,
         "mean_rows_ms": mean(&|t| t.rows_ms, &steady),

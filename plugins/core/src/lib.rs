@@ -1,6 +1,7 @@
 //! Nervi core: half-edge mesh, OBJ I/O, primitives, ECS schema, variable layout,
 //! the Constraint/Energy plugin API and the guided-projection solver.
 
+pub mod curvature;
 pub mod mesh;
 pub mod schema;
 pub mod solver;

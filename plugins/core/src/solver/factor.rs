@@ -18,7 +18,9 @@ pub enum Ordering {
     /// faer's approximate minimum degree.
     #[default]
     Amd,
-    /// Recursive graph bisection (see `ordering.rs`).
+    /// Recursive graph bisection (see `ordering.rs`). Measured on the benchmark domes it gives
+    /// 2.3× AMD's fill (40×40: 2.39M vs 1.01M non-zeros; 100×100: 22.9M vs 10.2M), so AMD is
+    /// the default; kept for comparison on other meshes (`--ordering nested_dissection`).
     NestedDissection,
 }
 
@@ -254,39 +256,5 @@ mod tests {
         }
         let mut f = Factor::analyse(&p, Ordering::Amd).unwrap();
         assert!(f.factorize(&p, &vals).is_err());
-    }
-}
-
-#[cfg(test)]
-mod ordering_tests {
-    use super::super::normal::{NormalPattern, RowPattern};
-    use super::*;
-
-    #[test]
-    fn print_fill() {
-        let m = 60;
-        let mut rows = RowPattern::default();
-        for j in 0..m {
-            for i in 0..m {
-                let v = (i + j * m) as u32;
-                if i + 1 < m {
-                    rows.cols.extend([v, v + 1]);
-                    rows.ends.push(rows.cols.len() as u32);
-                }
-                if j + 1 < m {
-                    rows.cols.extend([v, v + m as u32]);
-                    rows.ends.push(rows.cols.len() as u32);
-                }
-            }
-        }
-        let p = NormalPattern::new(m * m, &rows);
-        for o in [Ordering::Amd, Ordering::NestedDissection] {
-            let f = Factor::analyse(&p, o).unwrap();
-            let simp = matches!(
-                f.symbolic.raw(),
-                faer::sparse::linalg::cholesky::SymbolicCholeskyRaw::Simplicial(_)
-            );
-            eprintln!("{o:?} {} simplicial {simp}", f.nnz());
-        }
     }
 }

@@ -1,30 +1,47 @@
 //! Nested-dissection ordering of the normal matrix's graph, an alternative to faer's AMD.
 //!
-//! Separators are BFS level sets from a pseudo-peripheral node (George's automatic nested
-//! dissection): any edge joins equal or adjacent levels, so a middle level splits the graph.
-//! Mesh graphs are planar-like, where this gives O(n log n) fill like grid dissection does.
+//! The unknowns of one mesh element (x, y, z of a vertex, a face normal) have identical
+//! neighbourhoods, so they are first merged into supervariables; dissecting the quotient graph
+//! keeps each element's unknowns on one side of a separator. Separators are BFS level sets from
+//! a pseudo-peripheral node (George's automatic nested dissection): any edge joins equal or
+//! adjacent levels, so the level holding the median weight splits the graph.
 
 use super::normal::NormalPattern;
 
-const LEAF: usize = 64;
+/// Subgraphs of at most this many unknowns are not dissected further.
+const LEAF_WEIGHT: usize = 96;
 
-/// Returns (fwd, inv): fwd[new] = old, inv[old] = new.
-pub(crate) fn nested_dissection(p: &NormalPattern) -> (Vec<usize>, Vec<usize>) {
+/// A graph in CSR form with node weights.
+struct Graph {
+    ptr: Vec<usize>,
+    adj: Vec<usize>,
+    weight: Vec<usize>,
+}
+
+impl Graph {
+    fn n(&self) -> usize {
+        self.weight.len()
+    }
+    fn nbrs(&self, v: usize) -> &[usize] {
+        &self.adj[self.ptr[v]..self.ptr[v + 1]]
+    }
+}
+
+/// Symmetric adjacency (sorted, without the diagonal) of the lower-triangular pattern.
+fn adjacency(p: &NormalPattern) -> Graph {
     let n = p.n;
-    // Symmetric adjacency (without the diagonal) from the lower triangle.
-    let mut deg = vec![0usize; n + 1];
+    let mut ptr = vec![0usize; n + 1];
     for j in 0..n {
         for &i in &p.row_idx[p.col_ptr[j]..p.col_ptr[j + 1]] {
             if i != j {
-                deg[i + 1] += 1;
-                deg[j + 1] += 1;
+                ptr[i + 1] += 1;
+                ptr[j + 1] += 1;
             }
         }
     }
     for k in 0..n {
-        deg[k + 1] += deg[k];
+        ptr[k + 1] += ptr[k];
     }
-    let ptr = deg;
     let mut fill = ptr.clone();
     let mut adj = vec![0usize; ptr[n]];
     for j in 0..n {
@@ -37,9 +54,77 @@ pub(crate) fn nested_dissection(p: &NormalPattern) -> (Vec<usize>, Vec<usize>) {
             }
         }
     }
-    let nbrs = |v: usize| &adj[ptr[v]..ptr[v + 1]];
+    for v in 0..n {
+        adj[ptr[v]..ptr[v + 1]].sort_unstable();
+    }
+    Graph {
+        ptr,
+        adj,
+        weight: vec![1; n],
+    }
+}
 
-    // part[v] = id of the subproblem v currently belongs to; level[v] = BFS level scratch.
+/// Merges nodes with identical closed neighbourhoods. Returns the quotient graph and, per
+/// supernode, its members.
+fn supervariables(g: &Graph) -> (Graph, Vec<Vec<usize>>) {
+    let n = g.n();
+    let closed = |v: usize| {
+        let mut c: Vec<usize> = g.nbrs(v).to_vec();
+        let at = c.partition_point(|&u| u < v);
+        c.insert(at, v);
+        c
+    };
+    let hash = |c: &[usize]| {
+        c.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &u| {
+            (h ^ u as u64).wrapping_mul(0x0100_0000_01b3)
+        })
+    };
+    let mut keyed: Vec<(u64, usize)> = (0..n).map(|v| (hash(&closed(v)), v)).collect();
+    keyed.sort_unstable();
+    let mut super_of = vec![usize::MAX; n];
+    let mut members: Vec<Vec<usize>> = Vec::new();
+    let mut k = 0;
+    while k < n {
+        let mut end = k + 1;
+        while end < n && keyed[end].0 == keyed[k].0 {
+            end += 1;
+        }
+        // Equal hashes: group by exact equality (collisions are split off).
+        let mut rest: Vec<usize> = keyed[k..end].iter().map(|&(_, v)| v).collect();
+        while let Some(&first) = rest.first() {
+            let c = closed(first);
+            let (same, other): (Vec<usize>, Vec<usize>) =
+                rest.iter().partition(|&&v| v == first || closed(v) == c);
+            for &v in &same {
+                super_of[v] = members.len();
+            }
+            members.push(same);
+            rest = other;
+        }
+        k = end;
+    }
+    let m = members.len();
+    let mut ptr = vec![0usize; m + 1];
+    let mut adj = Vec::new();
+    for (s, mem) in members.iter().enumerate() {
+        let mut nb: Vec<usize> = g
+            .nbrs(mem[0])
+            .iter()
+            .map(|&u| super_of[u])
+            .filter(|&t| t != s)
+            .collect();
+        nb.sort_unstable();
+        nb.dedup();
+        adj.extend(nb);
+        ptr[s + 1] = adj.len();
+    }
+    let weight = members.iter().map(Vec::len).collect();
+    (Graph { ptr, adj, weight }, members)
+}
+
+/// Nested-dissection order of the graph's nodes (separators last).
+fn dissect(g: &Graph) -> Vec<usize> {
+    let n = g.n();
     let mut part = vec![0u32; n];
     let mut next_part = 1u32;
     let mut level = vec![usize::MAX; n];
@@ -55,7 +140,7 @@ pub(crate) fn nested_dissection(p: &NormalPattern) -> (Vec<usize>, Vec<usize>) {
         while h < queue.len() {
             let v = queue[h];
             h += 1;
-            for &u in nbrs(v) {
+            for &u in g.nbrs(v) {
                 if part[u] == id && level[u] == usize::MAX {
                     level[u] = level[v] + 1;
                     queue.push(u);
@@ -65,7 +150,8 @@ pub(crate) fn nested_dissection(p: &NormalPattern) -> (Vec<usize>, Vec<usize>) {
     };
 
     while let Some((id, nodes)) = stack.pop() {
-        if nodes.len() <= LEAF {
+        let total: usize = nodes.iter().map(|&v| g.weight[v]).sum();
+        if total <= LEAF_WEIGHT || nodes.len() < 3 {
             order_back.extend(nodes.iter().rev());
             continue;
         }
@@ -80,42 +166,35 @@ pub(crate) fn nested_dissection(p: &NormalPattern) -> (Vec<usize>, Vec<usize>) {
         }
         bfs(start, id, &part, &mut level, &mut queue);
         let reached = queue.clone();
+        let (a, b) = (next_part, next_part + 1);
+        next_part += 2;
         if reached.len() < nodes.len() {
             // Disconnected: split off what the BFS did not reach, no separator needed.
             for &v in &reached {
                 level[v] = usize::MAX;
-            }
-            let (a, b) = (next_part, next_part + 1);
-            next_part += 2;
-            let mut rest = Vec::new();
-            for &v in &reached {
                 part[v] = a;
             }
-            for &v in &nodes {
-                if part[v] == id {
-                    part[v] = b;
-                    rest.push(v);
-                }
+            let rest: Vec<usize> = nodes.iter().copied().filter(|&v| part[v] == id).collect();
+            for &v in &rest {
+                part[v] = b;
             }
             stack.push((a, reached));
             stack.push((b, rest));
             continue;
         }
         let max_level = level[*reached.last().unwrap()];
-        let mut counts = vec![0usize; max_level + 1];
+        let mut weights = vec![0usize; max_level + 1];
         for &v in &reached {
-            counts[level[v]] += 1;
+            weights[level[v]] += g.weight[v];
         }
         let (mut acc, mut sep) = (0, 0);
-        for (l, &c) in counts.iter().enumerate() {
-            if acc + c > reached.len() / 2 {
+        for (l, &w) in weights.iter().enumerate() {
+            if acc + w > total / 2 {
                 sep = l;
                 break;
             }
-            acc += c;
+            acc += w;
         }
-        let (a, b) = (next_part, next_part + 1);
-        next_part += 2;
         let (mut left, mut right, mut separator) = (Vec::new(), Vec::new(), Vec::new());
         for &v in &reached {
             match level[v].cmp(&sep) {
@@ -126,7 +205,7 @@ pub(crate) fn nested_dissection(p: &NormalPattern) -> (Vec<usize>, Vec<usize>) {
             level[v] = usize::MAX;
         }
         if left.is_empty() || right.is_empty() {
-            // Degenerate split (e.g. a clique): stop dissecting.
+            // No split (e.g. a clique): stop dissecting.
             order_back.extend(nodes.iter().rev());
             continue;
         }
@@ -140,8 +219,18 @@ pub(crate) fn nested_dissection(p: &NormalPattern) -> (Vec<usize>, Vec<usize>) {
         stack.push((a, left));
         stack.push((b, right));
     }
-    let fwd: Vec<usize> = order_back.into_iter().rev().collect();
-    let mut inv = vec![0; n];
+    order_back.reverse();
+    order_back
+}
+
+/// Returns (fwd, inv): fwd[new] = old, inv[old] = new.
+pub(crate) fn nested_dissection(p: &NormalPattern) -> (Vec<usize>, Vec<usize>) {
+    let (quotient, members) = supervariables(&adjacency(p));
+    let fwd: Vec<usize> = dissect(&quotient)
+        .into_iter()
+        .flat_map(|s| members[s].iter().copied())
+        .collect();
+    let mut inv = vec![0; p.n];
     for (new, &old) in fwd.iter().enumerate() {
         inv[old] = new;
     }

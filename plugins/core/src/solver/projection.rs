@@ -82,6 +82,38 @@ pub struct GuidedProjection {
     base_epsilon: f64,
     /// The factor holds a numeric factorization of this pattern (usable as preconditioner).
     numeric_valid: bool,
+    reuse: ReusePolicy,
+}
+
+/// When to try conjugate gradients on the previous factor instead of refactoring.
+///
+/// A CG iteration costs about one pair of triangular solves, so CG may spend at most half a
+/// factorization's worth of them; after a failure (early steps, large changes) it is not tried
+/// again for 1, 2, 4, … steps, so failed attempts cost little over a solve.
+#[derive(Debug, Default, Clone)]
+struct ReusePolicy {
+    factor_ms: f64,
+    solve_ms: f64,
+    backoff: usize,
+    skip: usize,
+}
+
+impl ReusePolicy {
+    fn iteration_budget(&self, max: usize) -> usize {
+        if self.solve_ms <= 0.0 {
+            return max;
+        }
+        ((0.5 * self.factor_ms / self.solve_ms) as usize).clamp(2, max)
+    }
+
+    fn record(&mut self, success: bool) {
+        if success {
+            self.backoff = 0;
+        } else {
+            self.backoff = (2 * self.backoff).clamp(1, 8);
+            self.skip = self.backoff;
+        }
+    }
 }
 
 struct Term<'w> {
@@ -298,18 +330,24 @@ impl GuidedProjection {
         let mut solved = false;
         self.y.clear();
         self.y.resize(n, 0.0);
-        if settings.reuse_factorization && self.numeric_valid {
+        if settings.reuse_factorization && self.numeric_valid && self.reuse.skip == 0 {
             let t = Instant::now();
             let limits = CgLimits {
                 tol: settings.cg_tolerance,
-                max_iter: settings.cg_max_iterations,
+                max_iter: self.reuse.iteration_budget(settings.cg_max_iterations),
             };
             let system = (normal, self.matrix.as_slice());
-            if let Some(it) = pcg(system, factor, &self.b, &mut self.y, limits, &mut self.cg) {
+            let result = pcg(system, factor, &self.b, &mut self.y, limits, &mut self.cg);
+            self.reuse.record(result.is_some());
+            if let Some(it) = result {
                 cg_iterations = it;
                 solved = true;
+            } else {
+                self.y.fill(0.0);
             }
             solve_ms += ms(t);
+        } else {
+            self.reuse.skip = self.reuse.skip.saturating_sub(1);
         }
         let refactored = !solved;
         if !solved {
@@ -340,7 +378,10 @@ impl GuidedProjection {
             let t = Instant::now();
             self.y.copy_from_slice(&self.b);
             factor.solve_in_place(&mut self.y);
-            solve_ms += ms(t);
+            let direct_ms = ms(t);
+            solve_ms += direct_ms;
+            self.reuse.factor_ms = factor_ms;
+            self.reuse.solve_ms = direct_ms;
         }
         if !self.y.iter().all(|v| v.is_finite()) {
             return Err(SolveError::NonFiniteStep);

@@ -22,7 +22,8 @@ pub struct SolverSettings {
     pub step_tolerance: f64,
     /// Reuse the last numeric factor as a CG preconditioner while that converges quickly.
     pub reuse_factorization: bool,
-    /// Relative residual at which preconditioned CG stops.
+    /// Relative residual of the step's increment at which preconditioned CG stops (the step
+    /// itself is a linearization: 1e-7 costs nothing in the outer convergence).
     pub cg_tolerance: f64,
     /// CG iterations after which a fresh factorization is cheaper.
     pub cg_max_iterations: usize,
@@ -42,7 +43,7 @@ impl Default for SolverSettings {
             tolerance: 1e-6,
             step_tolerance: 1e-6,
             reuse_factorization: true,
-            cg_tolerance: 1e-9,
+            cg_tolerance: 1e-7,
             cg_max_iterations: 12,
             ordering: Ordering::Amd,
             freeze_positions: false,

@@ -1,0 +1,376 @@
+//! Principal curvatures from the normal-cycle shape operator (Cohen-Steiner & Morvan 2003;
+//! thesis eq. 4.3): at each vertex, W = 1/|B| Σₑ β(e) |e ∩ B| ēēᵀ over the edges of the
+//! surface patch inside the ball B of radius r around the vertex.
+//!
+//! Conventions:
+//! - β(e) is the signed dihedral angle, positive where the surface bends away from its normal
+//!   (convex seen from the normal side), so κ > 0 on a sphere with outward normals.
+//! - The edge tensor's eigenvector of the larger tangent eigenvalue is the direction of the
+//!   *minimum* curvature: an edge folds the surface across itself, so the directions are
+//!   swapped. [`PrincipalCurvature`] holds them already swapped back.
+//! - κ₁ ≥ κ₂ (signed); d₁, d₂ are unit tangent vectors, d₁ × d₂ = ±n.
+//!
+//! A one-ring ball is too noisy for field design; use a radius of a few edge lengths
+//! (about the target quad size for remeshing).
+
+use crate::mesh::{DVec3, MeshError, PolyMesh};
+use glam::{DMat3, DVec2};
+use rayon::prelude::*;
+
+/// Principal curvatures and directions at a point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PrincipalCurvature {
+    /// Maximum (signed) curvature.
+    pub k1: f64,
+    /// Minimum (signed) curvature.
+    pub k2: f64,
+    /// Unit direction of `k1`, tangent.
+    pub d1: DVec3,
+    /// Unit direction of `k2`, tangent.
+    pub d2: DVec3,
+    /// Unit normal the directions are tangent to.
+    pub normal: DVec3,
+}
+
+impl PrincipalCurvature {
+    /// |κ₁ − κ₂|: how well the principal directions are defined (0 at umbilics).
+    pub fn anisotropy(&self) -> f64 {
+        (self.k1 - self.k2).abs()
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CurvatureError {
+    #[error("curvature radius must be positive and finite, got {0}")]
+    BadRadius(f64),
+    #[error(transparent)]
+    Mesh(#[from] MeshError),
+}
+
+/// Per-vertex normal-cycle shape operators W (symmetric 3×3, eq. 4.3) for a ball of `radius`.
+///
+/// The ball is grown over the mesh from the vertex (so it never jumps across a gap to another
+/// sheet) and clipped exactly: edge lengths and face areas inside the ball.
+pub fn shape_operators(
+    mesh: &PolyMesh,
+    p: &[DVec3],
+    radius: f64,
+) -> Result<Vec<DMat3>, CurvatureError> {
+    if !(radius > 0.0 && radius.is_finite()) {
+        return Err(CurvatureError::BadRadius(radius));
+    }
+    mesh.check_positions(p)?;
+    let edges = edge_tensors(mesh, p);
+    let ops = (0..mesh.n_vertices())
+        .into_par_iter()
+        .map_init(
+            || Scratch::new(mesh),
+            |s, v| ball_operator(mesh, p, &edges, radius, v, s),
+        )
+        .collect();
+    Ok(ops)
+}
+
+/// Principal curvatures per vertex, tangent to the area-weighted vertex normal.
+pub fn vertex_curvatures(
+    mesh: &PolyMesh,
+    p: &[DVec3],
+    radius: f64,
+) -> Result<Vec<PrincipalCurvature>, CurvatureError> {
+    let ops = shape_operators(mesh, p, radius)?;
+    Ok(ops
+        .iter()
+        .enumerate()
+        .map(|(v, w)| principal_from_operator(w, mesh.vertex_normal(p, v)))
+        .collect())
+}
+
+/// Principal curvatures per face from the mean of its vertices' operators (tensors average
+/// correctly, unlike directions), tangent to the face normal.
+pub fn face_curvatures(mesh: &PolyMesh, p: &[DVec3], ops: &[DMat3]) -> Vec<PrincipalCurvature> {
+    (0..mesh.n_faces())
+        .map(|f| {
+            let face = mesh.face(f);
+            let w = face.iter().map(|&v| ops[v]).fold(DMat3::ZERO, |a, b| a + b)
+                * (1.0 / face.len() as f64);
+            principal_from_operator(&w, mesh.face_normal(p, f))
+        })
+        .collect()
+}
+
+/// Principal curvatures from a normal-cycle operator restricted to the plane normal to `n`.
+pub fn principal_from_operator(w: &DMat3, n: DVec3) -> PrincipalCurvature {
+    let n = if n.length_squared() > 0.0 {
+        n.normalize()
+    } else {
+        DVec3::Z
+    };
+    // Restrict to the tangent plane, then make n a clearly separated eigenvector so a zero
+    // principal curvature (cylinder) cannot mix the normal into the tangent eigenvectors.
+    let proj = DMat3::IDENTITY - outer(n, n);
+    let wt = proj * *w * proj;
+    let lift = 2.0 * frobenius(w) + f64::MIN_POSITIVE.sqrt();
+    let (vals, vecs) = symmetric_eigen3(&(wt + outer(n, n) * lift));
+    let normal_idx = (0..3)
+        .max_by(|&a, &b| vecs[a].dot(n).abs().total_cmp(&vecs[b].dot(n).abs()))
+        .unwrap_or(2);
+    let mut tangent: Vec<(f64, DVec3)> = (0..3)
+        .filter(|&k| k != normal_idx)
+        .map(|k| (vals[k], vecs[k]))
+        .collect();
+    tangent.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let (lam_big, e_big) = tangent[0];
+    let lam_small = tangent[1].0;
+    let e_big = tangent_unit(e_big, n);
+    // Swap back: the eigenvector of the larger value points along the smaller curvature.
+    let d1 = n.cross(e_big).normalize_or_zero();
+    PrincipalCurvature {
+        k1: lam_big,
+        k2: lam_small,
+        d1,
+        d2: e_big,
+        normal: n,
+    }
+}
+
+/// Eigen-decomposition of a symmetric 3×3 matrix by cyclic Jacobi rotations: eigenvalues and
+/// orthonormal eigenvectors (unsorted, `vecs[k]` belongs to `vals[k]`).
+pub fn symmetric_eigen3(a: &DMat3) -> ([f64; 3], [DVec3; 3]) {
+    let mut m = [[0.0; 3]; 3];
+    for (i, row) in m.iter_mut().enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            // Symmetrize: callers may pass a matrix with round-off asymmetry.
+            *x = 0.5 * (a.col(j)[i] + a.col(i)[j]);
+        }
+    }
+    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let scale = m.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();
+    for _sweep in 0..64 {
+        let off = m[0][1].powi(2) + m[0][2].powi(2) + m[1][2].powi(2);
+        if off.sqrt() <= 1e-17 * scale || off == 0.0 {
+            break;
+        }
+        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
+            if m[p][q] == 0.0 {
+                continue;
+            }
+            // Classic stable rotation (Golub & Van Loan 8.4): t = tan of the rotation angle.
+            let theta = (m[q][q] - m[p][p]) / (2.0 * m[p][q]);
+            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+            let t = if theta == 0.0 { 1.0 } else { t };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            for row in m.iter_mut() {
+                let (xp, xq) = (row[p], row[q]);
+                row[p] = c * xp - s * xq;
+                row[q] = s * xp + c * xq;
+            }
+            for k in 0..3 {
+                let (xp, xq) = (m[p][k], m[q][k]);
+                m[p][k] = c * xp - s * xq;
+                m[q][k] = s * xp + c * xq;
+            }
+            for row in v.iter_mut() {
+                let (xp, xq) = (row[p], row[q]);
+                row[p] = c * xp - s * xq;
+                row[q] = s * xp + c * xq;
+            }
+        }
+    }
+    let vals = [m[0][0], m[1][1], m[2][2]];
+    let vecs = [0, 1, 2].map(|k| DVec3::new(v[0][k], v[1][k], v[2][k]));
+    (vals, vecs)
+}
+
+fn outer(a: DVec3, b: DVec3) -> DMat3 {
+    DMat3::from_cols(a * b.x, a * b.y, a * b.z)
+}
+
+fn frobenius(m: &DMat3) -> f64 {
+    (m.x_axis.length_squared() + m.y_axis.length_squared() + m.z_axis.length_squared()).sqrt()
+}
+
+/// `v` projected into the plane normal to `n`, unit; any tangent if `v` is (nearly) normal.
+fn tangent_unit(v: DVec3, n: DVec3) -> DVec3 {
+    let t = v - n * v.dot(n);
+    if t.length_squared() > 1e-24 {
+        t.normalize()
+    } else {
+        n.any_orthonormal_vector()
+    }
+}
+
+/// Per edge: β(e) ēēᵀ (zero on the boundary), the part of the operator that does not depend
+/// on the ball.
+fn edge_tensors(mesh: &PolyMesh, p: &[DVec3]) -> Vec<DMat3> {
+    (0..mesh.n_edges())
+        .into_par_iter()
+        .map(|e| {
+            let [Some(f0), Some(f1)] = mesh.edge_faces(e) else {
+                return DMat3::ZERO;
+            };
+            let h = mesh.edge_halfedge(e);
+            let d = p[mesh.he_target(h)] - p[mesh.he_origin(h)];
+            let (n0, n1) = (mesh.face_normal(p, f0), mesh.face_normal(p, f1));
+            let c = n0.cross(n1);
+            // f0 lies left of h: with outward normals a convex fold gives (n0 × n1)·d > 0.
+            let beta = c.length().atan2(n0.dot(n1)) * c.dot(d).signum();
+            let u = d.normalize_or_zero();
+            outer(u, u) * beta
+        })
+        .collect()
+}
+
+/// Visit marks reused across vertices (one per rayon worker).
+struct Scratch {
+    vertex: Vec<u32>,
+    face: Vec<u32>,
+    edge: Vec<u32>,
+    stamp: u32,
+    stack: Vec<usize>,
+}
+
+impl Scratch {
+    fn new(mesh: &PolyMesh) -> Self {
+        Self {
+            vertex: vec![0; mesh.n_vertices()],
+            face: vec![0; mesh.n_faces()],
+            edge: vec![0; mesh.n_edges()],
+            stamp: 0,
+            stack: Vec::new(),
+        }
+    }
+}
+
+fn ball_operator(
+    mesh: &PolyMesh,
+    p: &[DVec3],
+    edges: &[DMat3],
+    r: f64,
+    v: usize,
+    s: &mut Scratch,
+) -> DMat3 {
+    s.stamp += 1;
+    let stamp = s.stamp;
+    let q = p[v];
+    let mut sum = DMat3::ZERO;
+    let mut area = 0.0;
+    s.vertex[v] = stamp;
+    s.stack.clear();
+    s.stack.push(v);
+    while let Some(u) = s.stack.pop() {
+        for h in mesh.vertex_outgoing(u) {
+            let Some(f) = mesh.he_face(h) else { continue };
+            if s.face[f] == stamp {
+                continue;
+            }
+            s.face[f] = stamp;
+            area += polygon_ball_area(mesh.face(f), p, q, r);
+            for e in mesh.face_edges(f) {
+                if s.edge[e] != stamp {
+                    s.edge[e] = stamp;
+                    let [a, b] = mesh.edge(e);
+                    let len = segment_in_ball(p[a], p[b], q, r);
+                    if len > 0.0 {
+                        sum += edges[e] * len;
+                    }
+                }
+            }
+            for &w in mesh.face(f) {
+                if s.vertex[w] != stamp && p[w].distance_squared(q) < r * r {
+                    s.vertex[w] = stamp;
+                    s.stack.push(w);
+                }
+            }
+        }
+    }
+    if area > 0.0 {
+        sum * (1.0 / area)
+    } else {
+        DMat3::ZERO
+    }
+}
+
+/// Length of the segment `a b` inside the ball (q, r).
+fn segment_in_ball(a: DVec3, b: DVec3, q: DVec3, r: f64) -> f64 {
+    let d = b - a;
+    let len2 = d.length_squared();
+    if len2 == 0.0 {
+        return 0.0;
+    }
+    let f = a - q;
+    let (bb, cc) = (f.dot(d), f.length_squared() - r * r);
+    let disc = bb * bb - len2 * cc;
+    if disc <= 0.0 {
+        return 0.0;
+    }
+    let sq = disc.sqrt();
+    let t0 = ((-bb - sq) / len2).max(0.0);
+    let t1 = ((-bb + sq) / len2).min(1.0);
+    (t1 - t0).max(0.0) * len2.sqrt()
+}
+
+/// Area of a (fan-triangulated) polygon inside the ball (q, r).
+fn polygon_ball_area(face: &[usize], p: &[DVec3], q: DVec3, r: f64) -> f64 {
+    let o = p[face[0]];
+    face[1..]
+        .windows(2)
+        .map(|w| triangle_ball_area(o, p[w[0]], p[w[1]], q, r))
+        .sum()
+}
+
+/// Exact area of triangle ∩ ball: the ball cuts the triangle's plane in a disc.
+fn triangle_ball_area(a: DVec3, b: DVec3, c: DVec3, q: DVec3, r: f64) -> f64 {
+    let n = (b - a).cross(c - a);
+    let n_len = n.length();
+    if n_len == 0.0 {
+        return 0.0;
+    }
+    let n = n / n_len;
+    let dist = (q - a).dot(n);
+    if dist.abs() >= r {
+        return 0.0;
+    }
+    let rho = (r * r - dist * dist).sqrt();
+    let centre = q - n * dist;
+    let x = (b - a).normalize();
+    let y = n.cross(x);
+    let to2 = |pt: DVec3| {
+        let d = pt - centre;
+        DVec2::new(d.dot(x), d.dot(y))
+    };
+    let (a2, b2, c2) = (to2(a), to2(b), to2(c));
+    (disc_sector_triangle(a2, b2, rho)
+        + disc_sector_triangle(b2, c2, rho)
+        + disc_sector_triangle(c2, a2, rho))
+    .abs()
+}
+
+/// Signed area of (triangle O a b) ∩ (disc at O of radius r); summing it over a polygon's
+/// edges gives the polygon ∩ disc area.
+fn disc_sector_triangle(a: DVec2, b: DVec2, r: f64) -> f64 {
+    let sector = |u: DVec2, v: DVec2| 0.5 * r * r * u.perp_dot(v).atan2(u.dot(v));
+    let d = b - a;
+    let dd = d.length_squared();
+    if dd == 0.0 {
+        return 0.0;
+    }
+    let (bb, cc) = (a.dot(d), a.length_squared() - r * r);
+    let disc = bb * bb - dd * cc;
+    if disc <= 0.0 {
+        return sector(a, b);
+    }
+    let sq = disc.sqrt();
+    let (t0, t1) = ((-bb - sq) / dd, (-bb + sq) / dd);
+    if t1 <= 0.0 || t0 >= 1.0 {
+        return sector(a, b);
+    }
+    let p0 = a + d * t0.max(0.0);
+    let p1 = a + d * t1.min(1.0);
+    sector(a, p0) + 0.5 * p0.perp_dot(p1) + sector(p1, b)
+}
+
+#[cfg(test)]
+mod tests {
+__TESTS__
+}
