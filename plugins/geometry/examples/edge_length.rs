@@ -10,6 +10,7 @@ use bevy_app::App;
 use bevy_ecs::prelude::*;
 use nervi_core::mesh::primitives::noisy_quad_dome;
 use nervi_core::prelude::*;
+use nervi_core::solver::entries;
 use nervi_geometry::{Closeness, FixedVertices, NerviGeometryPlugin};
 
 #[derive(Component)]
@@ -32,17 +33,9 @@ impl Constraint for EdgeLength {
         out.par_fill(mesh.n_edges(), |e, out| {
             let [i, j] = mesh.edge(e);
             let d = x.position(j) - x.position(i);
-            let g = 2.0 * d * inv_l2;
-            let (ci, cj) = (x.position_cols(i), x.position_cols(j));
+            let e = entries::difference(x.position_cols(j), x.position_cols(i), 2.0 * d * inv_l2);
             out.push(
-                &[
-                    (cj[0], g.x),
-                    (cj[1], g.y),
-                    (cj[2], g.z),
-                    (ci[0], -g.x),
-                    (ci[1], -g.y),
-                    (ci[2], -g.z),
-                ],
+                &e,
                 (d.length_squared() - self.target * self.target) * inv_l2,
             );
         });

@@ -16,7 +16,7 @@ use crate::planarity::{
 use bevy_ecs::prelude::*;
 use nervi_core::mesh::{DVec3, PolyMesh};
 use nervi_core::prelude::*;
-use nervi_core::solver::cols3;
+use nervi_core::solver::{cols3, entries};
 
 /// Block of circle centres, 3 per face (unused for triangles).
 pub const FACE_CIRCLE_CENTRES: &str = "face_circle_centres";
@@ -162,40 +162,19 @@ impl Constraint for Circularity {
             // Sphere rows (|vᵢ − c|² − ρ)/L².
             for &v in face {
                 let d = x.position(v) - c;
-                let g = d * (2.0 * inv_l2);
-                let pc = x.position_cols(v);
-                out.push(
-                    &[
-                        (pc[0], g.x),
-                        (pc[1], g.y),
-                        (pc[2], g.z),
-                        (cc[0], -g.x),
-                        (cc[1], -g.y),
-                        (cc[2], -g.z),
-                        (rc, -inv_l2),
-                    ],
-                    (d.length_squared() - x.x[rc]) * inv_l2,
-                );
+                let mut e = [(rc, -inv_l2); 7];
+                e[..6].copy_from_slice(&entries::difference(
+                    x.position_cols(v),
+                    cc,
+                    2.0 * inv_l2 * d,
+                ));
+                out.push(&e, (d.length_squared() - x.x[rc]) * inv_l2);
             }
             // Centre in the face plane: n·(c − v₀)/L.
-            let (n, nc) = (x.vec3(nb, f), cols3(nb, f));
-            let d = (c - x.position(face[0])) * inv_l;
-            let g = n * inv_l;
-            let p0 = x.position_cols(face[0]);
-            out.push(
-                &[
-                    (nc[0], d.x),
-                    (nc[1], d.y),
-                    (nc[2], d.z),
-                    (cc[0], g.x),
-                    (cc[1], g.y),
-                    (cc[2], g.z),
-                    (p0[0], -g.x),
-                    (p0[1], -g.y),
-                    (p0[2], -g.z),
-                ],
-                n.dot(d),
-            );
+            let v0 = (x.position_cols(face[0]), x.position(face[0]));
+            let (e, phi) =
+                entries::dot_difference((cols3(nb, f), x.vec3(nb, f)), (cc, c), v0, inv_l);
+            out.push(&e, phi);
         });
     }
 

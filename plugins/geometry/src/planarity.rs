@@ -5,7 +5,7 @@
 use bevy_ecs::prelude::*;
 use nervi_core::mesh::{DVec3, PolyMesh};
 use nervi_core::prelude::*;
-use nervi_core::solver::{Block, RowSink, cols3};
+use nervi_core::solver::{Block, RowSink, cols3, entries};
 
 /// Name of the shared block of per-face unit normals.
 pub const FACE_NORMALS: &str = "face_normals";
@@ -94,32 +94,15 @@ pub fn push_face_plane_rows(
     out: &mut RowSink,
     face: &[usize],
 ) {
-    let n = x.vec3(nb, f);
-    let nc = cols3(nb, f);
-    let g = n * inv_l;
+    let normal = (cols3(nb, f), x.vec3(nb, f));
+    let point = |v: usize| (x.position_cols(v), x.position(v));
     for k in 0..face.len() {
         let (i, j) = (face[k], face[(k + 1) % face.len()]);
-        let e = (x.position(j) - x.position(i)) * inv_l;
-        let (ci, cj) = (x.position_cols(i), x.position_cols(j));
-        out.push(
-            &[
-                (nc[0], e.x),
-                (nc[1], e.y),
-                (nc[2], e.z),
-                (cj[0], g.x),
-                (cj[1], g.y),
-                (cj[2], g.z),
-                (ci[0], -g.x),
-                (ci[1], -g.y),
-                (ci[2], -g.z),
-            ],
-            n.dot(e),
-        );
+        let (e, phi) = entries::dot_difference(normal, point(j), point(i), inv_l);
+        out.push(&e, phi);
     }
-    out.push(
-        &[(nc[0], 2.0 * n.x), (nc[1], 2.0 * n.y), (nc[2], 2.0 * n.z)],
-        n.length_squared() - 1.0,
-    );
+    let n = normal.1;
+    out.push(&entries::vec3(normal.0, 2.0 * n), n.length_squared() - 1.0);
 }
 
 impl Constraint for Planarity {

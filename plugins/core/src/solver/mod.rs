@@ -6,6 +6,7 @@
 //! positions back into the design's [`Positions`].
 
 pub mod cache;
+pub mod entries;
 pub mod factor;
 pub mod fd;
 pub mod layout;

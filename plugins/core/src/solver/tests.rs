@@ -40,17 +40,8 @@ impl Constraint for EdgeLength {
     fn rows(&self, d: &DesignRef, x: &Vars, out: &mut Rows) {
         let l2 = d.length_scale * d.length_scale;
         let e = x.position(1) - x.position(0);
-        let (c0, c1) = (x.position_cols(0), x.position_cols(1));
-        let g = 2.0 * e / l2;
         out.push(
-            &[
-                (c1[0], g.x),
-                (c1[1], g.y),
-                (c1[2], g.z),
-                (c0[0], -g.x),
-                (c0[1], -g.y),
-                (c0[2], -g.z),
-            ],
+            &entries::difference(x.position_cols(1), x.position_cols(0), 2.0 * e / l2),
             (e.length_squared() - self.len * self.len) / l2,
         );
     }

@@ -1,0 +1,54 @@
+//! Gradient entries of the recurring row shapes, so terms write `(column, ∂φ/∂x)` lists once.
+
+use crate::mesh::DVec3;
+
+/// Entries of ∂(g·u)/∂u for a 3-vector unknown u at `cols`.
+#[inline]
+pub fn vec3(cols: [usize; 3], g: DVec3) -> [(usize, f64); 3] {
+    [(cols[0], g.x), (cols[1], g.y), (cols[2], g.z)]
+}
+
+/// Entries of ∂(g·(a − b))/∂(a, b) for 3-vector unknowns a, b.
+#[inline]
+pub fn difference(a: [usize; 3], b: [usize; 3], g: DVec3) -> [(usize, f64); 6] {
+    [
+        (a[0], g.x),
+        (a[1], g.y),
+        (a[2], g.z),
+        (b[0], -g.x),
+        (b[1], -g.y),
+        (b[2], -g.z),
+    ]
+}
+
+/// The bilinear equation φ = n·(a − b)·s = 0 with n, a, b 3-vector unknowns given as
+/// (columns, value), e.g. a face normal orthogonal to an edge (s = 1/L). Returns (entries, φ).
+#[inline]
+pub fn dot_difference(
+    (nc, n): ([usize; 3], DVec3),
+    (ac, a): ([usize; 3], DVec3),
+    (bc, b): ([usize; 3], DVec3),
+    s: f64,
+) -> ([(usize, f64); 9], f64) {
+    let d = (a - b) * s;
+    let mut e = [(0, 0.0); 9];
+    e[..3].copy_from_slice(&vec3(nc, d));
+    e[3..].copy_from_slice(&difference(ac, bc, n * s));
+    (e, n.dot(d))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dot_difference_gradient_matches_hand_derivation() {
+        let n = DVec3::new(0.0, 0.0, 1.0);
+        let (a, b) = (DVec3::new(1.0, 0.0, 0.5), DVec3::new(0.0, 0.0, 0.0));
+        let (e, phi) = dot_difference(([0, 1, 2], n), ([3, 4, 5], a), ([6, 7, 8], b), 2.0);
+        assert_eq!(phi, 1.0); // n·(a − b)·2
+        assert_eq!(&e[..3], &[(0, 2.0), (1, 0.0), (2, 1.0)]); // (a − b)·s
+        assert_eq!(e[5], (5, 2.0)); // ∂/∂a_z = n_z s
+        assert_eq!(e[8], (8, -2.0)); // ∂/∂b_z = −n_z s
+    }
+}
