@@ -17,7 +17,7 @@ pub mod prelude {
     };
     pub use crate::solver::{
         Constraint, Design, DesignRef, GuidedProjectionPlugin, Layout, LayoutBuilder, NerviAppExt,
-        Rows, SolveError, SolverSettings, SolverStats, Vars, cols3, solve, spawn_design,
+        Rows, SolveError, SolverSettings, SolverStats, Unknowns, Vars, cols3, solve, spawn_design,
         step_design,
     };
 }

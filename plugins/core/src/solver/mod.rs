@@ -23,7 +23,7 @@ pub use layout::{Block, Layout, LayoutBuilder, POSITIONS};
 pub use projection::{GuidedProjection, SolveError, StepReport};
 pub use rows::{RowSink, Rows};
 pub use settings::{
-    Design, DesignSettings, SolverSettings, SolverStats, StepTimings, TermResidual,
+    Design, DesignSettings, SolverSettings, SolverStats, StepTimings, TermResidual, Unknowns,
 };
 pub use term::{Constraint, DesignRef, DynTerm, NerviAppExt, TermKind, TermRegistry, Vars, cols3};
 
@@ -36,8 +36,8 @@ use std::collections::HashMap;
 #[derive(Resource, Default)]
 pub struct SolverStates(pub HashMap<Entity, GuidedProjection>);
 
-/// Takes one guided-projection step on `entity` and writes positions, [`Metrics`] and
-/// [`SolverStats`] into it. On error nothing but `SolverStats::last_error` is changed.
+/// Takes one guided-projection step on `entity` and writes positions, [`Metrics`],
+/// [`SolverStats`] and [`Unknowns`] into it. On error nothing but `SolverStats::last_error` is changed.
 pub fn step_design(world: &mut World, entity: Entity) -> Result<StepReport, SolveError> {
     world.init_resource::<SolverStates>();
     world.init_resource::<TermRegistry>();
@@ -47,12 +47,18 @@ pub fn step_design(world: &mut World, entity: Entity) -> Result<StepReport, Solv
         let registry = world.resource::<TermRegistry>();
         let gp = states.0.entry(entity).or_default();
         gp.step(world, entity, registry, &settings)
-            .map(|(report, positions, metrics)| (report, positions, metrics, gp.stats().clone()))
+            .map(|(report, positions, metrics)| {
+                let unknowns = Unknowns {
+                    layout: gp.layout().expect("a step builds the layout").clone(),
+                    values: gp.unknowns().to_vec(),
+                };
+                (report, positions, metrics, gp.stats().clone(), unknowns)
+            })
     });
     match result {
-        Ok((report, positions, metrics, stats)) => {
+        Ok((report, positions, metrics, stats, unknowns)) => {
             let mut e = world.entity_mut(entity);
-            e.insert((Positions(positions), metrics, stats));
+            e.insert((Positions(positions), metrics, stats, unknowns));
             Ok(report)
         }
         Err(err) => {

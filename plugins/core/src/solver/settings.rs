@@ -118,6 +118,21 @@ pub struct SolverStats {
     pub last_error: Option<String>,
 }
 
+/// All unknowns of the design after the last step, with their layout: the auxiliary variable
+/// blocks (face normals, force densities, …) as components see them, by block name.
+#[derive(Component, Debug, Clone, PartialEq)]
+pub struct Unknowns {
+    pub layout: super::layout::Layout,
+    pub values: Vec<f64>,
+}
+
+impl Unknowns {
+    /// The values of block `name` (physical units), if the layout has it.
+    pub fn block(&self, name: &str) -> Option<&[f64]> {
+        self.layout.block(name).map(|b| &self.values[b.range()])
+    }
+}
+
 /// Marks an entity as a design the solver works on; `running` drives the interactive loop.
 #[derive(Component, Debug, Clone, PartialEq, Default)]
 pub struct Design {

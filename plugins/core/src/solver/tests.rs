@@ -105,6 +105,9 @@ fn quadratic_constraint_converges_and_stops_early() {
         .insert(EdgeLength { len: 1.5 });
     let stats = solve(app.world_mut(), e, 30, |_| {}).unwrap();
     assert!(stats.converged, "{stats:?}");
+    let u = app.world().get::<Unknowns>(e).unwrap();
+    assert_eq!(u.block(POSITIONS).unwrap().len(), 12);
+    assert!((u.block(POSITIONS).unwrap()[3] - 0.75).abs() < 1e-5); // x of vertex 1
     assert!(stats.iterations < 15, "{}", stats.iterations);
     let m = app.world().get::<crate::schema::Metrics>(e).unwrap();
     assert!((m.get("edge_length_m").unwrap() - 1.5).abs() < 1e-6);
