@@ -40,6 +40,7 @@ pub fn run_gp(b: &GpBench, mut line: impl FnMut(Value)) -> Result<(), String> {
             "refactored": r.refactored,
             "cg_iterations": r.cg_iterations,
             "max_residual": r.max_residual,
+            "step_size": r.step_size,
             "variables": s.variables,
             "rows": s.rows,
             "normal_nnz": s.normal_nnz,

@@ -83,6 +83,7 @@ pub struct GuidedProjection {
     /// The factor holds a numeric factorization of this pattern (usable as preconditioner).
     numeric_valid: bool,
     reuse: ReusePolicy,
+    last_max_residual: f64,
 }
 
 /// When to try conjugate gradients on the previous factor instead of refactoring.
@@ -406,7 +407,12 @@ impl GuidedProjection {
             .filter(|r| r.kind == TermKind::Constraint)
             .map(|r| r.max)
             .fold(0.0, f64::max);
-        let converged = max_residual < settings.tolerance && step_size < settings.step_tolerance;
+        // Thesis §4.4.2: stop "when a desired accuracy is achieved, or when no more improvement
+        // is gained" — constraints competing with energies settle at a non-zero residual.
+        let stalled = (self.last_max_residual - max_residual).abs() <= 1e-3 * max_residual;
+        self.last_max_residual = max_residual;
+        let converged =
+            step_size < settings.step_tolerance && (max_residual < settings.tolerance || stalled);
         let s = &mut self.stats;
         s.iterations += 1;
         s.converged = converged;

@@ -16,9 +16,10 @@ pub struct SolverSettings {
     pub max_iterations: usize,
     /// Steps per frame in the interactive loop.
     pub steps_per_frame: usize,
-    /// Converged when every constraint row's |φ| (dimensionless) is below this …
+    /// Converged when the step's largest change of a scaled unknown is below `step_tolerance`
+    /// and either every constraint row's |φ| (dimensionless) is below `tolerance` or the largest
+    /// |φ| changed by less than 0.1 % (no more improvement: constraints balanced by energies).
     pub tolerance: f64,
-    /// … and the step's largest change of a scaled unknown is below this.
     pub step_tolerance: f64,
     /// Reuse the last numeric factor as a CG preconditioner while that converges quickly.
     pub reuse_factorization: bool,
