@@ -15,6 +15,7 @@ pub fn solve_json(stats: &SolverStats, metrics: &Metrics, seconds: f64) -> Value
     o.insert("factor_nnz".into(), json!(stats.factor_nnz));
     o.insert("epsilon".into(), json!(stats.epsilon));
     o.insert("factorizations".into(), json!(stats.factorizations));
+    o.insert("last_step_size".into(), json!(stats.step_size));
     for m in &metrics.0 {
         o.insert(m.key.clone(), json!(m.value));
     }

@@ -4,12 +4,17 @@
 //! touches only the vertex's own columns: the pattern never changes while c slides.
 //!
 //! The reference is the design's [`Reference`] if it has one, else the initial mesh of the solve.
+//! The normal n is the barycentric blend of the reference's vertex normals at c, not the face
+//! normal: on a faceted (e.g. noisy) reference the face normal jumps where the closest point
+//! crosses an edge, and vertices near such kinks then oscillate between two tangent planes
+//! forever (the dome example kept moving 4 mm per step).
+//!
 //! Its BVH is cached in the component, keyed by a hash of the reference's full content
 //! (positions and faces): O(V) per step, far cheaper than the queries, and unlike a pointer it
 //! stays right when the solver rebuilds its layout (new `initial` buffer) or the reference is
 //! replaced.
 
-use crate::bvh::TriangleBvh;
+use crate::bvh::{ClosestPoint, TriangleBvh, fan_triangles};
 use bevy_ecs::prelude::*;
 use nervi_core::mesh::{DVec3, PolyMesh};
 use nervi_core::prelude::*;
@@ -25,7 +30,7 @@ use std::sync::{Arc, Mutex};
 #[derive(Component)]
 pub struct Closeness {
     pub weight: f64,
-    cache: Mutex<Option<(u64, Arc<TriangleBvh>)>>,
+    cache: Mutex<Option<(u64, Arc<Surface>)>>,
 }
 
 impl Closeness {
@@ -36,8 +41,8 @@ impl Closeness {
         }
     }
 
-    /// The BVH of the design's reference surface, built on first use or when it changed.
-    pub fn bvh(&self, design: &DesignRef) -> Arc<TriangleBvh> {
+    /// The design's reference surface, built on first use or when it changed.
+    pub fn surface(&self, design: &DesignRef) -> Arc<Surface> {
         let (mesh, positions) = match design.reference() {
             Some(r) => (&r.0.mesh, r.0.positions.as_slice()),
             None => (design.mesh, design.initial),
@@ -46,12 +51,55 @@ impl Closeness {
         // A poisoned lock only means another thread panicked mid-update; the data is an Option.
         let mut cache = self.cache.lock().unwrap_or_else(|e| e.into_inner());
         match &*cache {
-            Some((k, bvh)) if *k == key => bvh.clone(),
+            Some((k, s)) if *k == key => s.clone(),
             _ => {
-                let bvh = Arc::new(TriangleBvh::from_polymesh(mesh, positions));
-                *cache = Some((key, bvh.clone()));
-                bvh
+                let s = Arc::new(Surface::new(mesh, positions));
+                *cache = Some((key, s.clone()));
+                s
             }
+        }
+    }
+}
+
+/// A reference surface: its triangles, their BVH and the vertex normals.
+#[derive(Debug)]
+pub struct Surface {
+    pub bvh: TriangleBvh,
+    triangles: Vec<[usize; 3]>,
+    positions: Vec<DVec3>,
+    vertex_normals: Vec<DVec3>,
+}
+
+impl Surface {
+    pub fn new(mesh: &PolyMesh, positions: &[DVec3]) -> Self {
+        let triangles = fan_triangles(mesh);
+        Self {
+            bvh: TriangleBvh::new(positions, triangles.clone()),
+            triangles,
+            positions: positions.to_vec(),
+            vertex_normals: (0..mesh.n_vertices())
+                .map(|v| mesh.vertex_normal(positions, v))
+                .collect(),
+        }
+    }
+
+    /// The vertex normals blended with the barycentric coordinates of the closest point
+    /// (the face normal where the blend degenerates).
+    pub fn smooth_normal(&self, cp: &ClosestPoint) -> DVec3 {
+        let [i, j, k] = self.triangles[cp.triangle];
+        let [a, b, c] = [self.positions[i], self.positions[j], self.positions[k]];
+        let n = (b - a).cross(c - a);
+        let area2 = n.length_squared();
+        let bary = |p: DVec3, q: DVec3| (q - p).cross(cp.point - p).dot(n) / area2;
+        let (la, lb, lc) = (bary(b, c), bary(c, a), bary(a, b));
+        let blend = la.max(0.0) * self.vertex_normals[i]
+            + lb.max(0.0) * self.vertex_normals[j]
+            + lc.max(0.0) * self.vertex_normals[k];
+        let len = blend.length();
+        if len.is_finite() && len > 1e-9 && blend.dot(cp.normal) > 0.0 {
+            blend / len
+        } else {
+            cp.normal
         }
     }
 }
@@ -116,8 +164,8 @@ impl Constraint for Closeness {
     }
 
     fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows) {
-        let bvh = self.bvh(design);
-        if bvh.is_empty() {
+        let surface = self.surface(design);
+        if surface.bvh.is_empty() {
             return;
         }
         let inv_l = 1.0 / design.length_scale;
@@ -126,8 +174,8 @@ impl Constraint for Closeness {
                 return;
             }
             let p = x.position(v);
-            let cp = bvh.closest_point(p);
-            let (n, c) = (cp.normal * inv_l, x.position_cols(v));
+            let cp = surface.bvh.closest_point(p);
+            let (n, c) = (surface.smooth_normal(&cp) * inv_l, x.position_cols(v));
             out.push(
                 &[(c[0], n.x), (c[1], n.y), (c[2], n.z)],
                 n.dot(p - cp.point),
@@ -136,7 +184,7 @@ impl Constraint for Closeness {
     }
 
     fn metrics(&self, design: &DesignRef, x: &Vars, out: &mut Metrics) {
-        let bvh = self.bvh(design);
+        let bvh = &self.surface(design).bvh;
         if bvh.is_empty() {
             return;
         }
@@ -192,23 +240,52 @@ mod tests {
             .unwrap_or_else(|| panic!("no metric {key} in {m:?}"))
     }
 
+    /// A tilted plane z = 0.3x + 0.1y: the foot point slides in the plane and every blended
+    /// normal is the plane's, so n·(v − c) is exactly linear and the rows match finite
+    /// differences to round-off. (On a curved reference the row is a projection step: foot
+    /// point and normal are data within a step, re-found at the next one, so they are not
+    /// differentiated — see `smooth_normal_blends_vertex_normals`.)
     #[test]
     fn jacobian_matches_finite_differences() {
-        let (mut app, e) = app_with_design(noisy_quad_dome(4, 10.0, 3));
+        let tilt = |d: &mut MeshData| lift(d, |x, y| 0.3 * x + 0.1 * y);
+        let mut input = quad_grid(4, 4, 10.0, 10.0);
+        tilt(&mut input);
+        let mesh = input.mesh.clone();
+        add_noise(&mut input.positions, 0.5, 3, |v| mesh.is_boundary_vertex(v));
+        let mut reference = quad_grid(6, 6, 14.0, 14.0);
+        tilt(&mut reference);
+        let (mut app, e) = app_with_design(input);
         let mut s = Supports::free(25);
         s.0[0] = Support::Fixed;
-        app.world_mut().entity_mut(e).insert((
-            Closeness::default(),
-            Reference(clean_dome(4, 10.0)),
-            s,
-        ));
-        // The closest point moves with v, but only within the triangle's plane (or along one of
-        // its edges), so n·(v − c) has exactly the gradient n: the check matches to round-off
-        // unless a step of h switches the closest triangle.
+        app.world_mut()
+            .entity_mut(e)
+            .insert((Closeness::default(), Reference(reference), s));
         let r = check_constraint::<Closeness>(app.world(), e, FdOptions::default());
         assert_eq!(r.rows, 24); // 25 vertices, one fixed
         assert!(r.max_residual > 1e-2, "{r:?}");
         r.assert_ok(1e-8);
+    }
+
+    #[test]
+    fn smooth_normal_blends_vertex_normals() {
+        let d = clean_dome(4, 10.0);
+        let s = Surface::new(&d.mesh, &d.positions);
+        // At a reference vertex the blend is that vertex's normal, whichever face is closest.
+        for v in [6, 12, 18] {
+            let cp = s.bvh.closest_point(d.positions[v]);
+            let n = s.smooth_normal(&cp);
+            assert!(
+                (n - d.mesh.vertex_normal(&d.positions, v)).length() < 1e-9,
+                "{v}"
+            );
+        }
+        // Mid-edge between vertices 12 and 13: the average of their normals, from either face.
+        let q = 0.5 * (d.positions[12] + d.positions[13]);
+        let expect = (d.mesh.vertex_normal(&d.positions, 12)
+            + d.mesh.vertex_normal(&d.positions, 13))
+        .normalize();
+        let n = s.smooth_normal(&s.bvh.closest_point(q));
+        assert!((n - expect).length() < 1e-9, "{n} vs {expect}");
     }
 
     #[test]

@@ -42,7 +42,7 @@ impl Default for SolverSettings {
             max_iterations: 50,
             steps_per_frame: 1,
             tolerance: 1e-6,
-            step_tolerance: 1e-6,
+            step_tolerance: 1e-5,
             reuse_factorization: true,
             cg_tolerance: 1e-7,
             cg_max_iterations: 12,
