@@ -1,4 +1,5 @@
-//! `nervi bench gp`: per-step timings of the guided projection on the noisy quad dome.
+//! `nervi bench gp`: per-step timings of the guided projection on the noisy quad dome (with
+//! `equilibrium`, under the scene loader's default loads, see `Scene::from_mesh`).
 
 use crate::scene::Scene;
 use nervi_core::mesh::primitives::noisy_quad_dome;
@@ -101,6 +102,7 @@ pub fn run_gp(b: &GpBench, mut line: impl FnMut(Value)) -> Result<(), String> {
         "total_ms": steps.iter().map(|t| t.step_ms).sum::<f64>(),
         "mean_step_ms_all": steps.iter().map(|t| t.step_ms).sum::<f64>() / n,
         "planarity_max_pct": m.get("planarity_max_pct"),
+        "equilibrium_mean_pct": m.get("equilibrium_mean_pct"),
     }));
     Ok(())
 }

@@ -3,6 +3,7 @@
 //! benchmarks behind the `nervi` binary.
 
 pub mod bench;
+pub mod remesh_cmd;
 pub mod report;
 pub mod scene;
 
@@ -16,6 +17,7 @@ impl PluginGroup for NerviPlugins {
         PluginGroupBuilder::start::<Self>()
             .add(nervi_core::NerviCorePlugin)
             .add(nervi_geometry::NerviGeometryPlugin)
+            .add(nervi_equilibrium::NerviEquilibriumPlugin)
     }
 }
 

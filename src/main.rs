@@ -1,9 +1,14 @@
 //! The `nervi` command line: `solve` (headless form-finding) and `bench` (JSON timings).
 
+mod view_cmd;
+
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use nervi::bench::{GpBench, run_gp};
-use nervi::report::{metrics_table, solve_json};
+use nervi::report::{
+    forces_csv, infeasibility_report, metrics_table, reactions_csv, residuals_csv, solve_json,
+    worst_vertices_json,
+};
 use nervi::scene::{Scene, parse_constraint_list, parse_ordering};
 use nervi_core::mesh::obj::{read_obj, write_obj};
 use nervi_core::prelude::*;
@@ -43,6 +48,38 @@ enum Command {
         /// Weights, e.g. planarity=1,fairness=0.01.
         #[arg(long)]
         weights: Option<String>,
+        /// Equilibrium: write member forces (CSV: i,j,force_density,axial_force_kN,length_m).
+        #[arg(long)]
+        forces: Option<PathBuf>,
+        /// Equilibrium: write support reactions (CSV: vertex,rx_kN,ry_kN,rz_kN).
+        #[arg(long)]
+        reactions: Option<PathBuf>,
+        /// Equilibrium: write the unbalanced force at every free vertex (CSV).
+        #[arg(long)]
+        residuals: Option<PathBuf>,
+    },
+    /// Benchmarks; each prints JSON lines.
+    /// Open the interactive form-finding playground.
+    View(view_cmd::ViewArgs),
+    /// Remesh a surface into quads along principal curvature (or a given) field.
+    Remesh {
+        /// Input surface (.obj), triangles or polygons, manifold.
+        input: PathBuf,
+        /// curvature, stress, or a FIELD.json with per-vertex or per-face directions.
+        #[arg(long, default_value = "curvature")]
+        guide: String,
+        /// Target edge length (model units).
+        #[arg(long)]
+        edge: f64,
+        /// Only quads (default: quad-dominant).
+        #[arg(long)]
+        pure_quad: bool,
+        /// Write the quad mesh (OBJ).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Write the metrics as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
     },
     /// Benchmarks; each prints JSON lines.
     Bench {
@@ -70,6 +107,13 @@ enum Bench {
         #[arg(long, default_value = "amd")]
         ordering: String,
     },
+    /// Quad remeshing of the analytic roof triangulated on an N×N grid (N = 122: 19,764 triangles).
+    Remesh {
+        #[arg(long, default_value_t = 122)]
+        grid: usize,
+        #[arg(long, default_value_t = 0.3)]
+        edge: f64,
+    },
 }
 
 fn main() -> ExitCode {
@@ -95,10 +139,18 @@ fn run(cli: Cli) -> Result<(), String> {
             iterations,
             constraints,
             weights,
+            forces,
+            reactions,
+            residuals,
         } => solve(
             &input,
-            out.as_deref(),
-            json.as_deref(),
+            Outputs {
+                mesh: out,
+                json,
+                forces,
+                reactions,
+                residuals,
+            },
             iterations,
             constraints,
             weights,
@@ -126,6 +178,28 @@ fn run(cli: Cli) -> Result<(), String> {
             };
             run_gp(&b, |v| println!("{v}"))
         }
+        Command::Bench {
+            what: Bench::Remesh { grid, edge },
+        } => {
+            println!("{}", nervi::remesh_cmd::bench(grid, edge)?);
+            Ok(())
+        }
+        Command::View(args) => view_cmd::run(args),
+        Command::Remesh {
+            input,
+            guide,
+            edge,
+            pure_quad,
+            out,
+            json,
+        } => nervi::remesh_cmd::run(nervi::remesh_cmd::RemeshArgs {
+            input,
+            guide,
+            edge,
+            pure_quad,
+            out,
+            json,
+        }),
     }
 }
 
@@ -166,10 +240,22 @@ fn load(
     }
 }
 
+/// Files `nervi solve` writes.
+struct Outputs {
+    mesh: Option<PathBuf>,
+    json: Option<PathBuf>,
+    forces: Option<PathBuf>,
+    reactions: Option<PathBuf>,
+    residuals: Option<PathBuf>,
+}
+
+fn write(path: &Path, text: &str) -> Result<(), String> {
+    std::fs::write(path, text).map_err(|e| format!("{}: cannot write: {e}", path.display()))
+}
+
 fn solve(
     input: &Path,
-    out: Option<&Path>,
-    json: Option<&Path>,
+    files: Outputs,
     iterations: Option<usize>,
     constraints: Option<String>,
     weights: Option<String>,
@@ -177,6 +263,15 @@ fn solve(
     let scene = load(input, constraints, weights)?;
     if scene.constraints.is_empty() {
         return Err(format!("{}: no constraints to solve", input.display()));
+    }
+    let wants_forces = [&files.forces, &files.reactions, &files.residuals]
+        .iter()
+        .any(|f| f.is_some());
+    if wants_forces && !scene.has_equilibrium() {
+        return Err(format!(
+            "{}: --forces, --reactions and --residuals need the `equilibrium` constraint",
+            input.display()
+        ));
     }
     let max_iterations = iterations.unwrap_or(scene.settings.max_iterations);
     let mut app = nervi::headless_app();
@@ -200,14 +295,40 @@ fn solve(
     let seconds = start.elapsed().as_secs_f64();
     let metrics = world.get::<Metrics>(e).cloned().unwrap_or_default();
     print!("{}", metrics_table(&stats, &metrics));
-    if let Some(path) = out {
+    let statics = if scene.has_equilibrium() {
+        nervi_equilibrium::outputs(world, e)
+    } else {
+        None
+    };
+    if let Some(o) = &statics
+        && let Some(report) = infeasibility_report(o)
+    {
+        print!("{report}");
+    }
+    if let Some(path) = &files.mesh {
         let p = &world.get::<Positions>(e).expect("design has positions").0;
         write_obj(path, &scene.data.mesh, p).map_err(|e| e.to_string())?;
     }
-    if let Some(path) = json {
-        let v = solve_json(&stats, &metrics, seconds);
-        std::fs::write(path, format!("{v:#}\n"))
-            .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+    if let Some(path) = &files.json {
+        let mut v = solve_json(&stats, &metrics, seconds);
+        if let Some(o) = &statics {
+            v["equilibrium_worst_vertices"] = worst_vertices_json(o, 10);
+        }
+        write(path, &format!("{v:#}\n"))?;
+    }
+    if wants_forces && statics.is_none() {
+        return Err("the solve left no force densities to write".into());
+    }
+    if let Some(o) = &statics {
+        for (path, text) in [
+            (&files.forces, forces_csv(&scene.data.mesh, o)),
+            (&files.reactions, reactions_csv(o)),
+            (&files.residuals, residuals_csv(o)),
+        ] {
+            if let Some(path) = path {
+                write(path, &text)?;
+            }
+        }
     }
     Ok(())
 }

@@ -1,7 +1,13 @@
-//! The metrics table and JSON summary of a solve.
+//! The metrics table and JSON summary of a solve, and the equilibrium's CSV files.
 
+use nervi_core::mesh::PolyMesh;
 use nervi_core::prelude::*;
+use nervi_equilibrium::EquilibriumOutputs;
 use serde_json::{Map, Value, json};
+use std::fmt::Write;
+
+/// Mean equilibrium error at which the thesis calls a post-optimization successful (§4.5).
+pub const EQUILIBRIUM_TARGET_PCT: f64 = 1.0;
 
 /// The JSON object written by `nervi solve --json`.
 pub fn solve_json(stats: &SolverStats, metrics: &Metrics, seconds: f64) -> Value {
@@ -54,4 +60,64 @@ pub fn metrics_table(stats: &SolverStats, metrics: &Metrics) -> String {
         stats.epsilon
     ));
     s
+}
+
+/// `--forces`: a header, then one line per mesh edge `i,j,force_density,axial_force_kN,length_m`
+/// (0-based vertex indices, force density in kN/m, + compression).
+pub fn forces_csv(mesh: &PolyMesh, o: &EquilibriumOutputs) -> String {
+    let mut s = String::from("i,j,force_density,axial_force_kN,length_m\n");
+    for (e, [i, j]) in mesh.edges().enumerate() {
+        let (w, f, l) = (o.force_densities[e], o.axial_forces[e], o.lengths[e]);
+        let _ = writeln!(s, "{i},{j},{w},{f},{l}");
+    }
+    s
+}
+
+/// `--reactions`: a header, then `vertex,rx_kN,ry_kN,rz_kN` per supported vertex (the force
+/// the support exerts on the structure; rz > 0 holds it up).
+pub fn reactions_csv(o: &EquilibriumOutputs) -> String {
+    let mut s = String::from("vertex,rx_kN,ry_kN,rz_kN\n");
+    for (v, r) in &o.reactions {
+        let _ = writeln!(s, "{v},{},{},{}", r.x, r.y, r.z);
+    }
+    s
+}
+
+/// `--residuals`: a header, then `vertex,rx_kN,ry_kN,rz_kN,residual_pct` per free vertex: the
+/// unbalanced force Σⱼ wᵢⱼ(vᵢ − vⱼ) + pᵢ and its size relative to the mean vertex load.
+pub fn residuals_csv(o: &EquilibriumOutputs) -> String {
+    let mut s = String::from("vertex,rx_kN,ry_kN,rz_kN,residual_pct\n");
+    for (v, r) in o.residuals.iter().enumerate() {
+        if o.free[v] {
+            let _ = writeln!(s, "{v},{},{},{},{}", r.x, r.y, r.z, o.residual_pct(v));
+        }
+    }
+    s
+}
+
+/// The worst free vertices, for the JSON report.
+pub fn worst_vertices_json(o: &EquilibriumOutputs, k: usize) -> Value {
+    let list: Vec<Value> = o
+        .worst_vertices(k)
+        .into_iter()
+        .map(|(v, kn, pct)| json!({"vertex": v, "residual_kN": kn, "residual_pct": pct}))
+        .collect();
+    Value::Array(list)
+}
+
+/// When the mean equilibrium error misses the target: a few lines naming the worst vertices.
+pub fn infeasibility_report(o: &EquilibriumOutputs) -> Option<String> {
+    if o.equilibrium_mean_pct < EQUILIBRIUM_TARGET_PCT {
+        return None;
+    }
+    let mut s = format!(
+        "equilibrium not reached: mean error {:.3} % (target < {EQUILIBRIUM_TARGET_PCT} %), max {:.3} % \
+         of the mean vertex load {:.4} kN; worst free vertices:\n",
+        o.equilibrium_mean_pct, o.equilibrium_max_pct, o.mean_vertex_load_kn
+    );
+    for (v, kn, pct) in o.worst_vertices(5) {
+        let _ = writeln!(s, "  vertex {v:>6}: {kn:.4} kN unbalanced ({pct:.2} %)");
+    }
+    s.push_str("  (--residuals FILE lists every free vertex)\n");
+    Some(s)
 }

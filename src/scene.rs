@@ -6,6 +6,7 @@ use nervi_core::mesh::obj::read_obj;
 use nervi_core::mesh::{MeshData, primitives};
 use nervi_core::prelude::*;
 use nervi_core::solver::{DesignSettings, Ordering};
+use nervi_equilibrium::{AllowableStress, Equilibrium, EquilibriumMode, check_inputs};
 use nervi_geometry::{
     Circularity, Closeness, Conical, Fairness, FixedVertices, Gliding, HandleTargets, Planarity,
 };
@@ -23,7 +24,12 @@ pub const CONSTRAINT_NAMES: &[&str] = &[
     "handles",
     "circular",
     "conical",
+    "equilibrium",
 ];
+
+/// Loads given to a bare mesh (OBJ input, benchmarks) that asks for equilibrium: a steel
+/// gridshell's members (0.5 kN/m) and glazing with maintenance load (1.5 kN/m²).
+pub const DEFAULT_LOADS: (f64, f64) = (0.5, 1.5);
 
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
@@ -54,6 +60,19 @@ pub struct SceneFile {
     pub solver: SolverSpec,
     #[serde(default)]
     pub handles: Vec<HandleSpec>,
+    pub equilibrium: Option<EquilibriumSpec>,
+}
+
+/// `[equilibrium]`: settings of the `equilibrium` constraint.
+#[derive(Debug, Clone, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct EquilibriumSpec {
+    /// "any" (default), "compression" or "tension".
+    pub mode: Option<String>,
+    /// Member strength for the fully stressed volume, MPa (default 235, steel S235).
+    pub sigma_mpa: Option<f64>,
+    /// Safety factor dividing `sigma_mpa` (default 1.1).
+    pub safety_factor: Option<f64>,
 }
 
 /// Either `file` (OBJ, relative to the scene file) or a `primitive`.
@@ -129,6 +148,8 @@ pub struct Scene {
     pub handles: Handles,
     pub constraints: Vec<(String, f64)>,
     pub settings: SolverSettings,
+    pub equilibrium_mode: EquilibriumMode,
+    pub allowable_stress: AllowableStress,
 }
 
 fn invalid(file: &str, message: impl Into<String>) -> SceneError {
@@ -207,6 +228,17 @@ impl Scene {
                 ));
             }
         }
+        for (key, v) in [
+            ("self_weight_kn_per_m", spec.loads.self_weight_kn_per_m),
+            ("area_kn_per_m2", spec.loads.area_kn_per_m2),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(invalid(
+                    file,
+                    format!("[loads] {key} = {v} must be a finite number ≥ 0"),
+                ));
+            }
+        }
         let loads = Loads {
             self_weight_kn_per_m: spec.loads.self_weight_kn_per_m,
             area_kn_per_m2: spec.loads.area_kn_per_m2,
@@ -228,6 +260,22 @@ impl Scene {
             constraints.push((name.clone(), w));
         }
         let settings = settings(&spec.solver).map_err(|m| invalid(file, m))?;
+        let has_equilibrium = constraints.iter().any(|(c, _)| c == "equilibrium");
+        let eq = match (&spec.equilibrium, has_equilibrium) {
+            (Some(_), false) => {
+                return Err(invalid(
+                    file,
+                    "[equilibrium] is set but [constraints] has no `equilibrium`",
+                ));
+            }
+            (e, _) => e.clone().unwrap_or_default(),
+        };
+        let (equilibrium_mode, allowable_stress) =
+            equilibrium_settings(&eq).map_err(|m| invalid(file, m))?;
+        if has_equilibrium {
+            check_inputs(&data.mesh, &data.positions, Some(&supports), Some(&loads))
+                .map_err(|e| invalid(file, e.to_string()))?;
+        }
         let name = Path::new(file)
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
@@ -241,10 +289,18 @@ impl Scene {
             handles,
             constraints,
             settings,
+            equilibrium_mode,
+            allowable_stress,
         })
     }
 
-    /// A scene for a bare mesh: boundary fixed, given constraints, default settings.
+    /// Whether the scene solves for equilibrium.
+    pub fn has_equilibrium(&self) -> bool {
+        self.constraints.iter().any(|(c, _)| c == "equilibrium")
+    }
+
+    /// A scene for a bare mesh: boundary fixed, given constraints, default settings; with
+    /// `equilibrium`, the [`DEFAULT_LOADS`].
     pub fn from_mesh(
         name: &str,
         data: MeshData,
@@ -257,15 +313,23 @@ impl Scene {
         for v in data.mesh.boundary_vertices() {
             supports.0[v] = Support::Fixed;
         }
+        let mut loads = Loads::default();
+        if constraints.iter().any(|(c, _)| c == "equilibrium") {
+            (loads.self_weight_kn_per_m, loads.area_kn_per_m2) = DEFAULT_LOADS;
+            check_inputs(&data.mesh, &data.positions, Some(&supports), Some(&loads))
+                .map_err(|e| format!("{name}: {e}"))?;
+        }
         Ok(Self {
             name: name.to_string(),
             data,
             reference: None,
             supports,
-            loads: Loads::default(),
+            loads,
             handles: Handles::default(),
             constraints,
             settings: SolverSettings::default(),
+            equilibrium_mode: EquilibriumMode::Any,
+            allowable_stress: AllowableStress::default(),
         })
     }
 
@@ -298,7 +362,17 @@ impl Scene {
             ent.insert(HandleTargets::default());
         }
         for (name, weight) in &self.constraints {
-            insert_constraint(&mut ent, name, *weight);
+            if name == "equilibrium" {
+                ent.insert((
+                    Equilibrium {
+                        weight: *weight,
+                        mode: self.equilibrium_mode,
+                    },
+                    self.allowable_stress,
+                ));
+            } else {
+                insert_constraint(&mut ent, name, *weight);
+            }
         }
         e
     }
@@ -330,8 +404,33 @@ fn insert_constraint(ent: &mut EntityWorldMut, name: &str, weight: f64) {
         "handles" => ent.insert(HandleTargets { weight }),
         "circular" => ent.insert(Circularity { weight }),
         "conical" => ent.insert(Conical { weight }),
+        // "equilibrium" carries settings: inserted by `Scene::spawn`.
         _ => unreachable!("checked by check_constraint"),
     };
+}
+
+fn equilibrium_settings(e: &EquilibriumSpec) -> Result<(EquilibriumMode, AllowableStress), String> {
+    let mode = match &e.mode {
+        None => EquilibriumMode::Any,
+        Some(m) => EquilibriumMode::parse(m).ok_or_else(|| {
+            format!("[equilibrium] mode = \"{m}\": expected any, compression or tension")
+        })?,
+    };
+    let mut stress = AllowableStress::default();
+    for (key, value, into) in [
+        ("sigma_mpa", e.sigma_mpa, &mut stress.sigma_mpa),
+        ("safety_factor", e.safety_factor, &mut stress.safety_factor),
+    ] {
+        if let Some(v) = value {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!(
+                    "[equilibrium] {key} = {v} must be a positive number"
+                ));
+            }
+            *into = v;
+        }
+    }
+    Ok((mode, stress))
 }
 
 fn parse_support(s: &str) -> Option<Support> {

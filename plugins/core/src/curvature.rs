@@ -165,11 +165,9 @@ pub fn symmetric_eigen3(a: &DMat3) -> ([f64; 3], [DVec3; 3]) {
                 row[p] = c * xp - s * xq;
                 row[q] = s * xp + c * xq;
             }
-            for k in 0..3 {
-                let (xp, xq) = (m[p][k], m[q][k]);
-                m[p][k] = c * xp - s * xq;
-                m[q][k] = s * xp + c * xq;
-            }
+            let (rp, rq) = (m[p], m[q]);
+            m[p] = std::array::from_fn(|k| c * rp[k] - s * rq[k]);
+            m[q] = std::array::from_fn(|k| s * rp[k] + c * rq[k]);
             for row in v.iter_mut() {
                 let (xp, xq) = (row[p], row[q]);
                 row[p] = c * xp - s * xq;
@@ -349,7 +347,16 @@ fn triangle_ball_area(a: DVec3, b: DVec3, c: DVec3, q: DVec3, r: f64) -> f64 {
 /// Signed area of (triangle O a b) ∩ (disc at O of radius r); summing it over a polygon's
 /// edges gives the polygon ∩ disc area.
 fn disc_sector_triangle(a: DVec2, b: DVec2, r: f64) -> f64 {
-    let sector = |u: DVec2, v: DVec2| 0.5 * r * r * u.perp_dot(v).atan2(u.dot(v));
+    // A point at the centre (the ball is often centred on a triangle corner) spans no
+    // sector; its round-off direction must not produce a spurious angle.
+    let tiny = 1e-9 * r;
+    let sector = |u: DVec2, v: DVec2| {
+        if u.length() < tiny || v.length() < tiny {
+            0.0
+        } else {
+            0.5 * r * r * u.perp_dot(v).atan2(u.dot(v))
+        }
+    };
     let d = b - a;
     let dd = d.length_squared();
     if dd == 0.0 {
@@ -372,5 +379,238 @@ fn disc_sector_triangle(a: DVec2, b: DVec2, r: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
-__TESTS__
+    use super::*;
+    use crate::mesh::MeshData;
+    use crate::mesh::primitives::{
+        cylinder_patch, hypar_height, lift, paraboloid_height, quad_grid, sphere_patch,
+        torus_patch, triangulate_quads,
+    };
+
+    /// Analytic principal curvatures (our sign convention) and the κ₁ direction, if defined.
+    struct Truth {
+        k1: f64,
+        k2: f64,
+        d1: Option<DVec3>,
+    }
+
+    /// Max |Δκ| and max angle (degrees) of d₁ over vertices at least `margin` from the boundary.
+    fn errors(
+        data: &MeshData,
+        radius: f64,
+        margin: f64,
+        truth: impl Fn(DVec3) -> Truth,
+    ) -> (f64, f64) {
+        let curv = vertex_curvatures(&data.mesh, &data.positions, radius).unwrap();
+        let boundary: Vec<DVec3> = data
+            .mesh
+            .boundary_vertices()
+            .iter()
+            .map(|&v| data.positions[v])
+            .collect();
+        let (mut dk, mut da) = (0.0f64, 0.0f64);
+        for (v, c) in curv.iter().enumerate() {
+            let x = data.positions[v];
+            if boundary.iter().any(|b| b.distance(x) < margin) {
+                continue;
+            }
+            let t = truth(x);
+            dk = dk.max((c.k1 - t.k1).abs()).max((c.k2 - t.k2).abs());
+            if let Some(d) = t.d1 {
+                let cos = c.d1.dot(d.normalize()).abs().min(1.0);
+                da = da.max(cos.acos().to_degrees());
+            }
+            assert!(c.d1.dot(c.normal).abs() < 1e-9 && c.d2.dot(c.normal).abs() < 1e-9);
+            assert!((c.d1.dot(c.d2)).abs() < 1e-9 && c.k1 >= c.k2);
+        }
+        (dk, da)
+    }
+
+    /// Height field z = f(x, y) with upward normal: κ = −eigenvalues of I⁻¹ II.
+    fn height_truth(fx: f64, fy: f64, fxx: f64, fxy: f64, fyy: f64) -> Truth {
+        let w = (1.0 + fx * fx + fy * fy).sqrt();
+        let (e, f, g) = (1.0 + fx * fx, fx * fy, 1.0 + fy * fy);
+        let (l, m, n) = (fxx / w, fxy / w, fyy / w);
+        let det = e * g - f * f;
+        let s11 = (g * l - f * m) / det;
+        let s12 = (g * m - f * n) / det;
+        let s21 = (e * m - f * l) / det;
+        let s22 = (e * n - f * m) / det;
+        let (half_tr, d) = (0.5 * (s11 + s22), s11 * s22 - s12 * s21);
+        let root = (half_tr * half_tr - d).max(0.0).sqrt();
+        let lam_min = half_tr - root;
+        let v1 = DVec2::new(s12, lam_min - s11);
+        let v2 = DVec2::new(lam_min - s22, s21);
+        let v = if v1.length() > v2.length() { v1 } else { v2 };
+        let dir = DVec3::new(1.0, 0.0, fx) * v.x + DVec3::new(0.0, 1.0, fy) * v.y;
+        Truth {
+            k1: -lam_min,
+            k2: -(half_tr + root),
+            d1: (root > 1e-9).then_some(dir),
+        }
+    }
+
+    fn grid_surface(n: usize, size: f64, h: impl Fn(f64, f64) -> f64) -> MeshData {
+        let mut d = quad_grid(n, n, size, size);
+        lift(&mut d, h);
+        triangulate_quads(&d)
+    }
+
+    /// Errors at n and 4n cells, radius shrinking like √h so both error terms
+    /// (curvature variation ~ r, discretization ~ h/r) go to zero.
+    fn refinement(
+        n: usize,
+        extent: f64,
+        build: impl Fn(usize) -> MeshData,
+        truth: impl Fn(DVec3) -> Truth + Copy,
+    ) -> [(f64, f64); 2] {
+        [n, 4 * n].map(|k| {
+            let h = extent / k as f64;
+            // 4 edge lengths on the coarse mesh, 8 on the fine one.
+            let r = 4.0 * (h * extent / n as f64).sqrt();
+            errors(&build(k), r, 0.3 * extent, truth)
+        })
+    }
+
+    #[test]
+    fn jacobi_eigen_decomposition() {
+        let a = DMat3::from_cols_array(&[4.0, 1.0, -2.0, 1.0, 2.0, 0.5, -2.0, 0.5, -3.0]);
+        let (vals, vecs) = symmetric_eigen3(&a);
+        for k in 0..3 {
+            assert!((a * vecs[k] - vecs[k] * vals[k]).length() < 1e-12);
+            assert!((vecs[k].length() - 1.0).abs() < 1e-12);
+            assert!(vecs[k].dot(vecs[(k + 1) % 3]).abs() < 1e-12);
+        }
+        let trace: f64 = vals.iter().sum();
+        assert!((trace - 3.0).abs() < 1e-12);
+        // Repeated eigenvalues and an already diagonal matrix.
+        let (vals, _) = symmetric_eigen3(&DMat3::from_diagonal(DVec3::new(2.0, 2.0, -1.0)));
+        assert_eq!(vals, [2.0, 2.0, -1.0]);
+    }
+
+    #[test]
+    fn ball_clipping_is_exact() {
+        // Unit right triangle, ball of radius 0.5 at the right-angle corner: a quarter disc.
+        let (a, b, c) = (DVec3::ZERO, DVec3::X, DVec3::Y);
+        let quarter = triangle_ball_area(a, b, c, DVec3::ZERO, 0.5);
+        assert!((quarter - std::f64::consts::PI * 0.25 / 4.0).abs() < 1e-14);
+        // Ball off the plane by 0.3: the disc has radius 0.4.
+        let off = triangle_ball_area(a, b, c, DVec3::new(0.0, 0.0, 0.3), 0.5);
+        assert!((off - std::f64::consts::PI * 0.16 / 4.0).abs() < 1e-14);
+        assert_eq!(
+            triangle_ball_area(a, b, c, DVec3::new(5.0, 5.0, 0.0), 1.0),
+            0.0
+        );
+        let whole = triangle_ball_area(a, b, c, DVec3::splat(0.2), 10.0);
+        assert!((whole - 0.5).abs() < 1e-12);
+        assert!(
+            (segment_in_ball(-DVec3::X, DVec3::X * 3.0, DVec3::Y * 0.6, 1.0) - 1.6).abs() < 1e-14
+        );
+        assert_eq!(
+            segment_in_ball(DVec3::X * 2.0, DVec3::X * 3.0, DVec3::ZERO, 1.0),
+            0.0
+        );
+    }
+
+    #[test]
+    fn bad_radius_is_an_error() {
+        let d = triangulate_quads(&quad_grid(2, 2, 1.0, 1.0));
+        for r in [0.0, -1.0, f64::NAN] {
+            assert!(matches!(
+                vertex_curvatures(&d.mesh, &d.positions, r),
+                Err(CurvatureError::BadRadius(_))
+            ));
+        }
+    }
+
+    #[test]
+    fn flat_plane_has_zero_curvature() {
+        let d = triangulate_quads(&quad_grid(6, 6, 1.0, 1.0));
+        for c in vertex_curvatures(&d.mesh, &d.positions, 0.3).unwrap() {
+            assert!(c.k1.abs() < 1e-12 && c.k2.abs() < 1e-12);
+            assert!((c.normal - DVec3::Z).length() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn sphere_is_umbilic_with_positive_curvature() {
+        // Cap of the unit sphere, outward normals: κ₁ = κ₂ = 1.
+        let e = refinement(
+            16,
+            1.0,
+            |n| triangulate_quads(&sphere_patch(1.0, n)),
+            |_| Truth {
+                k1: 1.0,
+                k2: 1.0,
+                d1: None,
+            },
+        );
+        assert!(e[1].0 < e[0].0 && e[1].0 < 0.01, "{e:?}");
+    }
+
+    #[test]
+    fn cylinder_curvature_and_directions() {
+        // Radius 2 over 2 rad, outward normals: κ₁ = 1/2 around, κ₂ = 0 along the axis.
+        let e = refinement(
+            12,
+            4.0,
+            |n| triangulate_quads(&cylinder_patch(2.0, 4.0, 2.0, n, n)),
+            |x| Truth {
+                k1: 0.5,
+                k2: 0.0,
+                d1: Some(DVec3::new(-x.y, x.x, 0.0)),
+            },
+        );
+        assert!(e[1].0 < e[0].0 && e[1].0 < 0.003, "{e:?}");
+        assert!(e[1].1 < 0.01, "{e:?}");
+    }
+
+    #[test]
+    fn paraboloid_curvature_and_directions() {
+        let (a, b) = (0.6, 0.2);
+        let e = refinement(
+            16,
+            4.0,
+            |n| grid_surface(n, 4.0, paraboloid_height(a, b)),
+            |x| height_truth(a * x.x, b * x.y, a, 0.0, b),
+        );
+        assert!(e[1].0 < e[0].0 && e[1].0 < 0.04, "{e:?}");
+        assert!(e[1].1 < e[0].1 && e[1].1 < 1.0, "{e:?}");
+    }
+
+    #[test]
+    fn hypar_curvature_and_directions() {
+        let c = 0.4;
+        let e = refinement(
+            16,
+            4.0,
+            |n| grid_surface(n, 4.0, hypar_height(c)),
+            |x| height_truth(c * x.y, c * x.x, 0.0, c, 0.0),
+        );
+        assert!(e[1].0 < e[0].0 && e[1].0 < 0.02, "{e:?}");
+        assert!(e[1].1 < e[0].1 && e[1].1 < 0.05, "{e:?}");
+    }
+
+    #[test]
+    fn torus_curvature_and_directions() {
+        // Outer part of a torus R = 3, r = 1: κ = 1/r along the meridian, cos v/(R + r cos v)
+        // along the parallel.
+        let (big, small) = (3.0, 1.0);
+        let e = refinement(
+            12,
+            1.6,
+            |n| triangulate_quads(&torus_patch(big, small, (-0.5, 0.5), (-0.8, 0.8), n, n)),
+            |x| {
+                let rho = x.truncate().length();
+                let (cos_v, sin_v) = ((rho - big) / small, x.z / small);
+                let u = x.y.atan2(x.x);
+                Truth {
+                    k1: 1.0 / small,
+                    k2: cos_v / (big + small * cos_v),
+                    d1: Some(DVec3::new(-sin_v * u.cos(), -sin_v * u.sin(), cos_v)),
+                }
+            },
+        );
+        assert!(e[1].0 < e[0].0 && e[1].0 < 0.01, "{e:?}");
+        assert!(e[1].1 < e[0].1 && e[1].1 < 0.01, "{e:?}");
+    }
 }

@@ -1,0 +1,201 @@
+//! Form-finding: positions and force densities together, with the geometric constraints.
+
+use crate::testutil::*;
+use crate::{
+    Equilibrium, EquilibriumError, EquilibriumMode, EquilibriumOutputs, check_inputs,
+    force_densities,
+};
+use nervi_core::mesh::MeshData;
+use nervi_core::mesh::primitives::{
+    add_noise, lift, noisy_quad_dome, quad_grid, translational_dome_height,
+};
+use nervi_core::prelude::*;
+use nervi_core::solver::step_design;
+use nervi_geometry::{Closeness, Fairness, Planarity};
+
+fn realistic() -> Loads {
+    Loads {
+        self_weight_kn_per_m: 0.5,
+        area_kn_per_m2: 1.5,
+        point_kn: vec![],
+    }
+}
+
+/// Translational dome (20 m span, 4 m rise, 12×12 cells of 1.67 m) with its interior vertices
+/// moved by up to 5 cm: neither planar nor in equilibrium.
+fn perturbed_dome() -> MeshData {
+    let mut data = quad_grid(12, 12, 20.0, 20.0);
+    lift(&mut data, translational_dome_height(20.0, 20.0, 4.0));
+    let mesh = data.mesh.clone();
+    add_noise(&mut data.positions, 0.05, 4, |v| mesh.is_boundary_vertex(v));
+    data
+}
+
+fn post_optimization(mode: EquilibriumMode) -> (bevy_app::App, bevy_ecs::entity::Entity) {
+    let data = perturbed_dome();
+    let supports = boundary(&data, Support::Fixed);
+    let (mut app, e) = app_with_design(data);
+    app.world_mut().entity_mut(e).insert((
+        supports,
+        realistic(),
+        Equilibrium { weight: 1.0, mode },
+        Planarity { weight: 1.0 },
+        Fairness { weight: 0.01 },
+        Closeness::new(0.01),
+        nervi_geometry::FixedVertices::default(),
+    ));
+    (app, e)
+}
+
+/// The post-optimization of the perturbed dome (boundary fixed): planar and in equilibrium
+/// within 10 steps.
+#[test]
+fn perturbed_dome_reaches_planarity_and_equilibrium_in_ten_steps() {
+    let (mut app, e) = post_optimization(EquilibriumMode::Any);
+    // Before: the perturbed input is neither planar nor in equilibrium.
+    step_design(app.world_mut(), e).unwrap();
+    let first = app.world().get::<SolverStats>(e).unwrap().terms.clone();
+    let max = |name: &str| first.iter().find(|t| t.name == name).unwrap().max;
+    assert!(
+        max("equilibrium") > 0.05 && max("planarity") > 1e-3,
+        "{first:?}"
+    );
+    let stats = run(&mut app, e, 9);
+    assert_eq!(stats.iterations, 10);
+    assert_eq!(
+        stats.symbolic_analyses, 1,
+        "the row pattern must not change between steps"
+    );
+    let (planarity, eq) = (
+        metric(&app, e, "planarity_max_pct"),
+        metric(&app, e, "equilibrium_mean_pct"),
+    );
+    assert!(
+        planarity < 2.0 && eq < 1.0,
+        "after 10 steps: {planarity} %, {eq} %"
+    );
+    assert!(metric(&app, e, "max_compression_kN") > 1.0);
+}
+
+/// Without a bound, some members of the perturbed dome pass through tension on the way;
+/// compression-only form-finding ends without any (in the solver's own unknowns, not only in the
+/// clipped report).
+#[test]
+fn compression_only_dome_ends_without_tension() {
+    let raw = |app: &bevy_app::App, e| {
+        let states = app.world().resource::<nervi_core::solver::SolverStates>();
+        let gp = &states.0[&e];
+        let b = gp.layout().unwrap().block(crate::FORCE_DENSITIES).unwrap();
+        let w = &gp.unknowns()[b.range()];
+        w.iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), &w| (a.min(w), b.max(w)))
+    };
+    let (mut app, e) = post_optimization(EquilibriumMode::Any);
+    let mut tension = false;
+    for _ in 0..20 {
+        step_design(app.world_mut(), e).unwrap();
+        tension |= raw(&app, e).0 < 0.0;
+    }
+    assert!(
+        tension,
+        "without the bound some members pass through tension"
+    );
+    let (mut app, e) = post_optimization(EquilibriumMode::Compression);
+    run(&mut app, e, 20);
+    let (planarity, eq) = (
+        metric(&app, e, "planarity_max_pct"),
+        metric(&app, e, "equilibrium_mean_pct"),
+    );
+    assert!(
+        planarity < 2.0 && eq < 1.0,
+        "after 20 steps: {planarity} %, {eq} %"
+    );
+    let (min, max) = raw(&app, e);
+    assert!(min > -1e-3 * max, "raw force densities in [{min}, {max}]");
+    assert!(
+        force_densities(app.world(), e)
+            .unwrap()
+            .iter()
+            .all(|&w| w >= 0.0)
+    );
+}
+
+/// The `PostUpdate` system stores the outputs of the current state in the design.
+#[test]
+fn outputs_component_follows_the_solver_state() {
+    let data = noisy_quad_dome(6, 12.0, 2);
+    let supports = boundary(&data, Support::Fixed);
+    let (mut app, e) = app_with_design(data);
+    app.world_mut()
+        .entity_mut(e)
+        .insert((supports, realistic(), Equilibrium::default()));
+    app.update();
+    assert!(
+        app.world().get::<EquilibriumOutputs>(e).is_none(),
+        "no step yet, no forces"
+    );
+    run(&mut app, e, 3);
+    app.update();
+    let o = app.world().get::<EquilibriumOutputs>(e).unwrap();
+    assert_eq!(o.force_densities, force_densities(app.world(), e).unwrap());
+    assert!((o.equilibrium_mean_pct - metric(&app, e, "equilibrium_mean_pct")).abs() < 1e-12);
+    // Vertical reactions carry the whole load (up to the residual at the free vertices).
+    let rz: f64 = o.reactions.iter().map(|(_, r)| r.z).sum();
+    let unbalanced: f64 = o.residuals.iter().map(|r| r.z).sum();
+    assert!(
+        (rz - unbalanced - o.total_load_kn).abs() < 1e-9 * o.total_load_kn,
+        "{rz} {}",
+        o.total_load_kn
+    );
+}
+
+#[test]
+fn inputs_that_cannot_mean_anything_are_refused() {
+    let data = noisy_quad_dome(3, 10.0, 1);
+    let (m, p) = (&data.mesh, &data.positions[..]);
+    let fixed = boundary(&data, Support::Fixed);
+    let ok = realistic();
+    assert_eq!(
+        check_inputs(m, p, None, Some(&ok)),
+        Err(EquilibriumError::NoSupports)
+    );
+    let free = Supports::free(16);
+    assert_eq!(
+        check_inputs(m, p, Some(&free), Some(&ok)),
+        Err(EquilibriumError::NoSupports)
+    );
+    let all = Supports(vec![Support::Fixed; 16]);
+    assert_eq!(
+        check_inputs(m, p, Some(&all), Some(&ok)),
+        Err(EquilibriumError::AllSupported)
+    );
+    assert_eq!(
+        check_inputs(m, p, Some(&fixed), None),
+        Err(EquilibriumError::NoLoad)
+    );
+    let bad = Loads {
+        point_kn: vec![(16, 1.0)],
+        ..ok.clone()
+    };
+    assert_eq!(
+        check_inputs(m, p, Some(&fixed), Some(&bad)),
+        Err(EquilibriumError::PointLoadVertex {
+            vertex: 16,
+            vertices: 16
+        })
+    );
+    let negative = Loads {
+        area_kn_per_m2: -1.0,
+        ..ok.clone()
+    };
+    assert!(matches!(
+        check_inputs(m, p, Some(&fixed), Some(&negative)),
+        Err(EquilibriumError::BadLoad {
+            what: "area_kn_per_m2",
+            ..
+        })
+    ));
+    assert_eq!(check_inputs(m, p, Some(&fixed), Some(&ok)), Ok(()));
+    let msg = EquilibriumError::NoSupports.to_string();
+    assert!(msg.contains("supports") && !msg.contains('\n'), "{msg}");
+}

@@ -1,0 +1,3 @@
+mod formfinding;
+mod jacobians;
+mod statics;

@@ -1,0 +1,370 @@
+//! Mesh extraction from the position field (Instant Meshes §6): input edges whose two lattice
+//! points coincide are collapsed, unit lattice steps become edges, and faces are walked in the
+//! resulting graph around each vertex's angularly sorted neighbours. Cycles longer than the
+//! allowed degree (holes, the outside) are dropped, and faces that would make a vertex
+//! non-manifold are removed, so the result always builds as a [`PolyMesh`].
+
+use crate::RemeshError;
+use crate::position::{LatticeFrames, Pin, lattice_step};
+use glam::DVec3;
+use nervi_core::mesh::PolyMesh;
+use std::collections::{HashMap, HashSet};
+
+/// Largest offset from an integer lattice step (in units of h) still read as that step;
+/// beyond it the edge crosses a position singularity and is ignored.
+const STEP_TOLERANCE: f64 = 0.35;
+
+#[derive(Debug, Clone)]
+pub struct Extracted {
+    pub positions: Vec<DVec3>,
+    pub normals: Vec<DVec3>,
+    pub faces: Vec<Vec<usize>>,
+    /// Working-mesh vertices collapsed into each output vertex.
+    pub members: Vec<Vec<usize>>,
+    /// Output vertices holding a pinned (boundary) working vertex.
+    pub on_boundary: Vec<bool>,
+    /// Output vertices holding a boundary corner.
+    pub corner: Vec<bool>,
+}
+
+struct UnionFind(Vec<usize>);
+
+impl UnionFind {
+    fn find(&mut self, mut x: usize) -> usize {
+        while self.0[x] != x {
+            self.0[x] = self.0[self.0[x]];
+            x = self.0[x];
+        }
+        x
+    }
+
+    fn union(&mut self, a: usize, b: usize) {
+        let (a, b) = (self.find(a), self.find(b));
+        if a != b {
+            self.0[a.max(b)] = a.min(b);
+        }
+    }
+}
+
+pub fn extract(
+    mesh: &PolyMesh,
+    fr: &LatticeFrames,
+    o: &[DVec3],
+    h: f64,
+    max_degree: usize,
+) -> Result<Extracted, RemeshError> {
+    let nv = mesh.n_vertices();
+    let mut collapse = Vec::new();
+    let mut unit = Vec::new();
+    for e in 0..mesh.n_edges() {
+        let [i, j] = mesh.edge(e);
+        let (step, err) = lattice_step(fr, o, i, j, h);
+        if err > STEP_TOLERANCE {
+            continue;
+        }
+        match step[0].abs() + step[1].abs() {
+            0 => collapse.push((err, i, j)),
+            1 if step[0] == 0 || step[1] == 0 => unit.push((i, j)),
+            _ => {}
+        }
+    }
+    collapse.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut uf = UnionFind((0..nv).collect());
+    // Running sum of lattice points per cluster root: two clusters merge only if their mean
+    // points agree, so chains of small errors cannot fuse neighbouring lattice points.
+    let mut sum: Vec<(DVec3, f64)> = o.iter().map(|&x| (x, 1.0)).collect();
+    for &(_, i, j) in &collapse {
+        let (a, b) = (uf.find(i), uf.find(j));
+        if a == b {
+            continue;
+        }
+        let (ma, mb) = (sum[a].0 / sum[a].1, sum[b].0 / sum[b].1);
+        if ma.distance(mb) < STEP_TOLERANCE * h {
+            uf.union(a, b);
+            let r = uf.find(a);
+            sum[r] = (sum[a].0 + sum[b].0, sum[a].1 + sum[b].1);
+        }
+    }
+    // Clusters → output vertices.
+    let mut id = vec![usize::MAX; nv];
+    let mut members: Vec<Vec<usize>> = Vec::new();
+    for v in 0..nv {
+        let r = uf.find(v);
+        if id[r] == usize::MAX {
+            id[r] = members.len();
+            members.push(Vec::new());
+        }
+        id[v] = id[r];
+        members[id[v]].push(v);
+    }
+    let n_out = members.len();
+    let mut positions = vec![DVec3::ZERO; n_out];
+    let mut normals = vec![DVec3::ZERO; n_out];
+    let mut on_boundary = vec![false; n_out];
+    let mut corner = vec![false; n_out];
+    for (c, mem) in members.iter().enumerate() {
+        for &v in mem {
+            positions[c] += o[v];
+            normals[c] += fr.normal[v];
+            match fr.pin[v] {
+                Pin::Free => {}
+                Pin::Line(_) => on_boundary[c] = true,
+                Pin::Point => {
+                    on_boundary[c] = true;
+                    corner[c] = true;
+                }
+            }
+        }
+        positions[c] /= mem.len() as f64;
+        normals[c] = normals[c].normalize_or_zero();
+    }
+    let mut adj: Vec<HashSet<usize>> = vec![HashSet::new(); n_out];
+    for &(i, j) in &unit {
+        let (a, b) = (id[i], id[j]);
+        if a != b {
+            adj[a].insert(b);
+            adj[b].insert(a);
+        }
+    }
+    prune_dangling(&mut adj);
+    // Cycles up to twice the degree are small holes (lattice defects next to the boundary or
+    // a cone): keep them, split into quads (and one triangle when odd).
+    let faces = walk_faces(&positions, &normals, &adj, 2 * max_degree)
+        .into_iter()
+        .flat_map(|f| split_large(f, max_degree))
+        .collect();
+    let faces = manifold_faces(n_out, faces);
+    compact(positions, normals, members, on_boundary, corner, faces)
+}
+
+/// A face of more than `max_degree` sides as a fan of quads from its first vertex.
+fn split_large(face: Vec<usize>, max_degree: usize) -> Vec<Vec<usize>> {
+    if face.len() <= max_degree {
+        return vec![face];
+    }
+    let mut out = Vec::new();
+    let mut k = 1;
+    while k + 2 < face.len() {
+        out.push(vec![face[0], face[k], face[k + 1], face[k + 2]]);
+        k += 2;
+    }
+    if k + 1 < face.len() {
+        out.push(vec![face[0], face[k], face[k + 1]]);
+    }
+    out
+}
+
+/// Removes vertices with fewer than two neighbours until none is left: they bound no face and
+/// would make the face walk pass twice through a vertex.
+fn prune_dangling(adj: &mut [HashSet<usize>]) {
+    let mut stack: Vec<usize> = (0..adj.len()).filter(|&v| adj[v].len() == 1).collect();
+    while let Some(v) = stack.pop() {
+        let nbs: Vec<usize> = adj[v].drain().collect();
+        for w in nbs {
+            adj[w].remove(&v);
+            if adj[w].len() == 1 {
+                stack.push(w);
+            }
+        }
+    }
+}
+
+/// Faces of the graph's embedding: neighbours sorted CCW around each vertex's normal; the face
+/// left of a→b continues with the neighbour of b just before a in b's CCW order.
+fn walk_faces(
+    pos: &[DVec3],
+    nrm: &[DVec3],
+    adj: &[HashSet<usize>],
+    max_degree: usize,
+) -> Vec<Vec<usize>> {
+    let sorted: Vec<Vec<usize>> = (0..pos.len())
+        .map(|v| {
+            let n = nrm[v];
+            let x = n.any_orthonormal_vector();
+            let y = n.cross(x);
+            let mut nb: Vec<(f64, usize)> = adj[v]
+                .iter()
+                .map(|&w| {
+                    let d = pos[w] - pos[v];
+                    (d.dot(y).atan2(d.dot(x)), w)
+                })
+                .collect();
+            nb.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            nb.into_iter().map(|(_, w)| w).collect()
+        })
+        .collect();
+    let next = |a: usize, b: usize| -> usize {
+        let s = &sorted[b];
+        let k = s.iter().position(|&x| x == a).unwrap_or(0);
+        s[(k + s.len() - 1) % s.len()]
+    };
+    let mut used: HashSet<(usize, usize)> = HashSet::new();
+    let mut faces = Vec::new();
+    let mut starts: Vec<(usize, usize)> = (0..pos.len())
+        .flat_map(|a| sorted[a].iter().map(move |&b| (a, b)))
+        .collect();
+    starts.sort_unstable();
+    for (a, b) in starts {
+        if used.contains(&(a, b)) {
+            continue;
+        }
+        let mut cycle = vec![a];
+        let (mut u, mut v) = (a, b);
+        let closed = loop {
+            used.insert((u, v));
+            if v == a {
+                break true;
+            }
+            if cycle.len() > max_degree.max(3) {
+                break false;
+            }
+            cycle.push(v);
+            let w = next(u, v);
+            (u, v) = (v, w);
+            if used.contains(&(u, v)) {
+                break false;
+            }
+        };
+        if !closed || cycle.len() < 3 || cycle.len() > max_degree {
+            continue;
+        }
+        let distinct: HashSet<usize> = cycle.iter().copied().collect();
+        if distinct.len() != cycle.len() {
+            continue;
+        }
+        // The outside of a small loop walks clockwise: reject faces against the normals.
+        let mut area = DVec3::ZERO;
+        let mut normal = DVec3::ZERO;
+        for k in 0..cycle.len() {
+            let (pa, pb) = (pos[cycle[k]], pos[cycle[(k + 1) % cycle.len()]]);
+            area += pa.cross(pb);
+            normal += nrm[cycle[k]];
+        }
+        if area.dot(normal) > 0.0 {
+            faces.push(cycle);
+        }
+    }
+    faces
+}
+
+/// Drops faces until every edge has at most two faces (opposite directions) and every
+/// vertex's faces form a single fan; keeps each vertex's largest fan.
+pub fn manifold_faces(n_vertices: usize, mut faces: Vec<Vec<usize>>) -> Vec<Vec<usize>> {
+    loop {
+        let mut directed: HashMap<(usize, usize), usize> = HashMap::new();
+        let mut bad: HashSet<usize> = HashSet::new();
+        for (f, face) in faces.iter().enumerate() {
+            for k in 0..face.len() {
+                let key = (face[k], face[(k + 1) % face.len()]);
+                if let Some(&g) = directed.get(&key) {
+                    bad.insert(f.max(g));
+                } else {
+                    directed.insert(key, f);
+                }
+            }
+        }
+        if bad.is_empty() {
+            bad = non_manifold_fans(n_vertices, &faces, &directed);
+        }
+        if bad.is_empty() {
+            return faces;
+        }
+        faces = faces
+            .into_iter()
+            .enumerate()
+            .filter(|(f, _)| !bad.contains(f))
+            .map(|(_, face)| face)
+            .collect();
+    }
+}
+
+/// Faces outside the largest fan of each vertex whose faces form several fans.
+fn non_manifold_fans(
+    n_vertices: usize,
+    faces: &[Vec<usize>],
+    directed: &HashMap<(usize, usize), usize>,
+) -> HashSet<usize> {
+    let mut around: Vec<Vec<usize>> = vec![Vec::new(); n_vertices];
+    for (f, face) in faces.iter().enumerate() {
+        for &v in face {
+            around[v].push(f);
+        }
+    }
+    let mut bad = HashSet::new();
+    for (v, fs) in around.iter().enumerate() {
+        if fs.len() < 2 {
+            continue;
+        }
+        // Fans: faces around v linked through a shared edge at v.
+        let mut uf = UnionFind((0..fs.len()).collect());
+        for (k, &f) in fs.iter().enumerate() {
+            let face = &faces[f];
+            let i = face.iter().position(|&x| x == v).unwrap_or(0);
+            let next = face[(i + 1) % face.len()];
+            if let Some(&g) = directed.get(&(next, v))
+                && let Some(kg) = fs.iter().position(|&x| x == g)
+            {
+                uf.union(k, kg);
+            }
+        }
+        let roots: Vec<usize> = (0..fs.len()).map(|k| uf.find(k)).collect();
+        let mut size: HashMap<usize, usize> = HashMap::new();
+        for &r in &roots {
+            *size.entry(r).or_default() += 1;
+        }
+        if size.len() > 1 {
+            let keep = size
+                .iter()
+                .max_by_key(|(r, s)| (**s, usize::MAX - **r))
+                .map(|(r, _)| *r)
+                .unwrap_or(0);
+            for (k, &r) in roots.iter().enumerate() {
+                if r != keep {
+                    bad.insert(fs[k]);
+                }
+            }
+        }
+    }
+    bad
+}
+
+fn compact(
+    positions: Vec<DVec3>,
+    normals: Vec<DVec3>,
+    members: Vec<Vec<usize>>,
+    on_boundary: Vec<bool>,
+    corner: Vec<bool>,
+    faces: Vec<Vec<usize>>,
+) -> Result<Extracted, RemeshError> {
+    if faces.is_empty() {
+        return Err(RemeshError::Extraction(
+            "no faces: the target edge length may be too large for this surface".into(),
+        ));
+    }
+    let mut new_id = vec![usize::MAX; positions.len()];
+    let mut out = Extracted {
+        positions: Vec::new(),
+        normals: Vec::new(),
+        faces: Vec::new(),
+        members: Vec::new(),
+        on_boundary: Vec::new(),
+        corner: Vec::new(),
+    };
+    for face in &faces {
+        for &v in face {
+            if new_id[v] == usize::MAX {
+                new_id[v] = out.positions.len();
+                out.positions.push(positions[v]);
+                out.normals.push(normals[v]);
+                out.members.push(members[v].clone());
+                out.on_boundary.push(on_boundary[v]);
+                out.corner.push(corner[v]);
+            }
+        }
+    }
+    out.faces = faces
+        .into_iter()
+        .map(|f| f.into_iter().map(|v| new_id[v]).collect())
+        .collect();
+    Ok(out)
+}

@@ -1,0 +1,160 @@
+//! Quality figures of a remesh (research/remesh.md §6), plain numbers the caller can print or
+//! serialize.
+
+use crate::closest::TriangleTree;
+use crate::field::cross_angle;
+use crate::guide::percentile;
+use glam::DVec3;
+use nervi_core::mesh::{MeshData, PolyMesh};
+
+/// Confidence above which a guide direction counts as well defined for the alignment figures.
+pub const CONFIDENT: f64 = 0.5;
+
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RemeshMetrics {
+    pub vertices: usize,
+    pub faces: usize,
+    /// Quads / faces.
+    pub quad_fraction: f64,
+    /// Interior vertices of valence ≠ 4, boundary vertices of valence ≠ 3 (≠ 2 at corners).
+    pub singular_vertices: usize,
+    /// Cones of the designed cross field (interior vertices of the working mesh).
+    pub field_cones: usize,
+    /// Angle between edges and the nearest guide direction at their midpoints, over edges
+    /// where the guide is confident and outside the boundary band (degrees).
+    pub alignment_mean_deg: f64,
+    pub alignment_p95_deg: f64,
+    pub alignment_max_deg: f64,
+    /// Number of edges the alignment figures are taken over.
+    pub alignment_edges: usize,
+    /// Mean angle between all edges and the designed cross field (degrees).
+    pub field_alignment_mean_deg: f64,
+    pub edge_length_mean: f64,
+    /// Standard deviation / mean of the edge lengths.
+    pub edge_length_cv: f64,
+    pub min_corner_angle_deg: f64,
+    /// Two-sided sampled Hausdorff distance to the input over its bounding-box diagonal.
+    pub hausdorff_relative: f64,
+    /// Faces whose normal points against the input's at their centroid.
+    pub flipped_faces: usize,
+    pub seconds: f64,
+}
+
+/// Per working-mesh face data the alignment is measured against.
+pub struct AlignmentReference<'a> {
+    pub tree: &'a TriangleTree,
+    pub normals: &'a [DVec3],
+    pub guide: &'a [DVec3],
+    pub guide_weight: &'a [f64],
+    /// Faces within the boundary band (excluded from guide alignment).
+    pub in_band: &'a [bool],
+    pub field: &'a [DVec3],
+}
+
+pub fn compute(
+    out: &MeshData,
+    corner: &[bool],
+    input: &MeshData,
+    reference: &AlignmentReference,
+    field_cones: usize,
+) -> RemeshMetrics {
+    let (m, p) = (&out.mesh, &out.positions);
+    let quads = (0..m.n_faces()).filter(|&f| m.face_degree(f) == 4).count();
+    let singular = (0..m.n_vertices())
+        .filter(|&v| {
+            let val = m.valence(v);
+            if !m.is_boundary_vertex(v) {
+                val != 4
+            } else if corner.get(v).copied().unwrap_or(false) {
+                val != 2
+            } else {
+                val != 3
+            }
+        })
+        .count();
+    let lengths: Vec<f64> = (0..m.n_edges()).map(|e| m.edge_length(p, e)).collect();
+    let mean = lengths.iter().sum::<f64>() / lengths.len().max(1) as f64;
+    let var = lengths.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / lengths.len().max(1) as f64;
+    let (mut guide_angles, mut field_sum) = (Vec::new(), 0.0);
+    for e in 0..m.n_edges() {
+        let [a, b] = m.edge(e);
+        let mid = 0.5 * (p[a] + p[b]);
+        let Some(c) = reference.tree.closest(mid) else {
+            continue;
+        };
+        let f = c.triangle;
+        let n = reference.normals[f];
+        let d = p[b] - p[a];
+        field_sum += cross_angle(d, reference.field[f], n).to_degrees();
+        if reference.guide_weight[f] >= CONFIDENT && !reference.in_band[f] {
+            guide_angles.push(cross_angle(d, reference.guide[f], n).to_degrees());
+        }
+    }
+    let n_al = guide_angles.len();
+    let al_mean = guide_angles.iter().sum::<f64>() / n_al.max(1) as f64;
+    let al_max = guide_angles.iter().copied().fold(0.0, f64::max);
+    let al_p95 = percentile(&mut guide_angles, 0.95);
+    let mut min_angle = f64::INFINITY;
+    for f in 0..m.n_faces() {
+        let face = m.face(f);
+        let k = face.len();
+        for i in 0..k {
+            let (u, v, w) = (p[face[(i + k - 1) % k]], p[face[i]], p[face[(i + 1) % k]]);
+            let (x, y) = (u - v, w - v);
+            min_angle = min_angle.min(x.cross(y).length().atan2(x.dot(y)).to_degrees());
+        }
+    }
+    let flipped = (0..m.n_faces())
+        .filter(|&f| {
+            let c = m.face_centroid(p, f);
+            reference
+                .tree
+                .closest(c)
+                .is_some_and(|cl| m.face_normal(p, f).dot(reference.normals[cl.triangle]) < 0.0)
+        })
+        .count();
+    RemeshMetrics {
+        vertices: m.n_vertices(),
+        faces: m.n_faces(),
+        quad_fraction: quads as f64 / m.n_faces().max(1) as f64,
+        singular_vertices: singular,
+        field_cones,
+        alignment_mean_deg: al_mean,
+        alignment_p95_deg: al_p95,
+        alignment_max_deg: al_max,
+        alignment_edges: n_al,
+        field_alignment_mean_deg: field_sum / m.n_edges().max(1) as f64,
+        edge_length_mean: mean,
+        edge_length_cv: var.sqrt() / mean.max(f64::MIN_POSITIVE),
+        min_corner_angle_deg: min_angle,
+        hausdorff_relative: hausdorff(out, input, reference.tree) / input.diagonal(),
+        flipped_faces: flipped,
+        seconds: 0.0,
+    }
+}
+
+/// Fan triangles of every face, as point triples.
+pub fn triangles(mesh: &PolyMesh, p: &[DVec3]) -> Vec<[DVec3; 3]> {
+    mesh.faces()
+        .flat_map(|f| f[1..].windows(2).map(move |w| [p[f[0]], p[w[0]], p[w[1]]]))
+        .collect()
+}
+
+/// Two-sided Hausdorff distance, sampled at vertices, edge midpoints and face centroids.
+pub fn hausdorff(out: &MeshData, input: &MeshData, input_tree: &TriangleTree) -> f64 {
+    let samples = |d: &MeshData| -> Vec<DVec3> {
+        let (m, p) = (&d.mesh, &d.positions);
+        let mut s = p.clone();
+        s.extend(m.edges().map(|[a, b]| 0.5 * (p[a] + p[b])));
+        s.extend((0..m.n_faces()).map(|f| m.face_centroid(p, f)));
+        s
+    };
+    let out_tree = TriangleTree::new(triangles(&out.mesh, &out.positions));
+    let one = |pts: Vec<DVec3>, tree: &TriangleTree| {
+        pts.iter()
+            .filter_map(|&q| tree.closest(q))
+            .map(|c| c.distance)
+            .fold(0.0, f64::max)
+    };
+    one(samples(out), input_tree).max(one(samples(input), &out_tree))
+}

@@ -1,0 +1,404 @@
+//! The whole remesh: working mesh → guide → cross field → position field → extraction →
+//! reprojection → metrics.
+
+use crate::RemeshError;
+use crate::closest::{TriangleTree, closest_on_segment};
+use crate::extract::{Extracted, extract};
+use crate::field::{FieldSettings, boundary_band, design_cross_field, vertex_directions};
+use crate::guide::{Guide, face_guide};
+use crate::metrics::{AlignmentReference, RemeshMetrics, compute, triangles};
+use crate::position::{LatticeFrames, Pin, solve_positions};
+use crate::prepare::{Working, working_mesh};
+use glam::DVec3;
+use nervi_core::mesh::{MeshData, PolyMesh};
+use std::time::Instant;
+
+#[derive(Debug, Clone, Copy)]
+pub struct RemeshSettings {
+    /// Target edge length h.
+    pub edge: f64,
+    /// Only quads (each extracted face split into quads; extraction runs at 2h).
+    pub pure_quad: bool,
+    /// Width of the boundary-aligned band, in units of h; `None`: free boundary.
+    pub boundary_band: Option<f64>,
+    /// Smoothing length of the cross field, in units of h.
+    pub smoothing: f64,
+    /// Gauss–Seidel sweeps of the position field.
+    pub sweeps: usize,
+    /// A boundary vertex turning more than this (degrees) is a corner of the lattice.
+    pub corner_angle_deg: f64,
+    /// Largest face degree kept in quad-dominant mode.
+    pub max_degree: usize,
+    /// Tangential relaxation steps after extraction (each followed by reprojection).
+    pub relax: usize,
+}
+
+impl RemeshSettings {
+    pub fn new(edge: f64) -> Self {
+        Self {
+            edge,
+            pure_quad: false,
+            boundary_band: Some(1.0),
+            smoothing: 0.5,
+            sweeps: 60,
+            corner_angle_deg: 30.0,
+            max_degree: 6,
+            relax: 4,
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct RemeshOutput {
+    pub data: MeshData,
+    /// Per output vertex: lies on a supported part of the input boundary.
+    pub supported: Vec<bool>,
+    /// Per output vertex: a boundary corner.
+    pub corner: Vec<bool>,
+    pub metrics: RemeshMetrics,
+}
+
+/// Remeshes `input` into quads along `guide`. `supports` flags input vertices that are
+/// supported (may be empty); output boundary vertices between two supported input vertices
+/// (or on one) are supported.
+pub fn remesh(
+    input: &MeshData,
+    guide: &Guide,
+    supports: &[bool],
+    s: &RemeshSettings,
+) -> Result<RemeshOutput, RemeshError> {
+    let start = Instant::now();
+    check_settings(s)?;
+    if !supports.is_empty() && supports.len() != input.positions.len() {
+        return Err(RemeshError::BadSettings(format!(
+            "{} support flags for {} vertices",
+            supports.len(),
+            input.positions.len()
+        )));
+    }
+    let h = if s.pure_quad { 2.0 * s.edge } else { s.edge };
+    let w = working_mesh(input, 0.5 * s.edge)?;
+    let (wm, wp) = (&w.data.mesh, &w.data.positions);
+    let fg = face_guide(guide, &w, s.edge)?;
+    let band = s.boundary_band.map(|b| b * h);
+    let field = design_cross_field(
+        wm,
+        wp,
+        &fg,
+        &FieldSettings {
+            smoothing: s.smoothing * h,
+            boundary_band: band,
+        },
+    )?;
+    let cones = field
+        .vertex_indices(wm, wp)
+        .iter()
+        .filter(|&&q| q != 0)
+        .count();
+    let normals: Vec<DVec3> = (0..wm.n_vertices())
+        .map(|v| wm.vertex_normal(wp, v))
+        .collect();
+    let mut q = vertex_directions(wm, wp, &field, &normals);
+    let pin = boundary_pins(wm, wp, &normals, &mut q, s.corner_angle_deg, band.is_some())?;
+    let frames = LatticeFrames {
+        normal: normals,
+        q,
+        pin,
+    };
+    let o = solve_positions(wm, wp, &frames, h, s.sweeps);
+    let max_degree = s.max_degree.max(4);
+    let mut ex = extract(wm, &frames, &o, h, max_degree)?;
+    let tree = TriangleTree::new(triangles(wm, wp));
+    let surface = Surface::new(&w, &tree);
+    for v in 0..ex.positions.len() {
+        ex.positions[v] = surface.project(&ex, v);
+    }
+    if s.pure_quad {
+        ex = split_into_quads(ex, &surface);
+    }
+    let data = MeshData::new(ex.positions.clone(), &ex.faces)?;
+    let data = relax(data, &ex, &surface, s.relax);
+    let supported = carry_supports(&data, &ex, &w, supports);
+    let in_band = band_faces(wm, wp, band);
+    let field_dirs: Vec<DVec3> = (0..wm.n_faces()).map(|f| field.direction(f)).collect();
+    let reference = AlignmentReference {
+        tree: &tree,
+        normals: &field.frames.normal,
+        guide: &fg.direction,
+        guide_weight: &fg.weight,
+        in_band: &in_band,
+        field: &field_dirs,
+    };
+    let mut metrics = compute(&data, &ex.corner, &w.data, &reference, cones);
+    metrics.seconds = start.elapsed().as_secs_f64();
+    Ok(RemeshOutput {
+        data,
+        supported,
+        corner: ex.corner,
+        metrics,
+    })
+}
+
+fn check_settings(s: &RemeshSettings) -> Result<(), RemeshError> {
+    let bad = |what: &str| Err(RemeshError::BadSettings(what.into()));
+    if !(s.edge > 0.0 && s.edge.is_finite()) {
+        return bad("edge length must be positive and finite");
+    }
+    if !(s.smoothing > 0.0 && s.smoothing.is_finite()) {
+        return bad("smoothing must be positive");
+    }
+    if s.boundary_band
+        .is_some_and(|b| !(b >= 0.0 && b.is_finite()))
+    {
+        return bad("boundary band must be non-negative");
+    }
+    Ok(())
+}
+
+/// Boundary vertices: a lattice line along the boundary, or a lattice point at a corner; the
+/// orientation there is set to the boundary tangent itself.
+fn boundary_pins(
+    m: &PolyMesh,
+    p: &[DVec3],
+    normals: &[DVec3],
+    q: &mut [DVec3],
+    corner_deg: f64,
+    aligned: bool,
+) -> Result<Vec<Pin>, RemeshError> {
+    let mut pin = vec![Pin::Free; m.n_vertices()];
+    if !aligned {
+        return Ok(pin);
+    }
+    for lp in m.boundary_loops() {
+        let k = lp.len();
+        for i in 0..k {
+            let (a, v, b) = (lp[(i + k - 1) % k], lp[i], lp[(i + 1) % k]);
+            let (din, dout) = (
+                (p[v] - p[a]).normalize_or_zero(),
+                (p[b] - p[v]).normalize_or_zero(),
+            );
+            let n = normals[v];
+            let turn = din.cross(dout).dot(n).atan2(din.dot(dout)).abs();
+            if turn.to_degrees() > corner_deg {
+                pin[v] = Pin::Point;
+                q[v] = (dout - n * dout.dot(n)).normalize_or_zero();
+            } else {
+                let t = din + dout;
+                let t = (t - n * t.dot(n)).normalize_or_zero();
+                pin[v] = Pin::Line(t);
+                q[v] = t;
+            }
+            if q[v] == DVec3::ZERO {
+                return Err(RemeshError::DegenerateField(format!(
+                    "boundary vertex {v} has no tangent (zero-length or folded boundary edges)"
+                )));
+            }
+        }
+    }
+    Ok(pin)
+}
+
+/// Where output vertices go: boundary vertices onto the input boundary polyline, corners onto
+/// their corner, the rest onto the nearest point of the surface.
+struct Surface<'a> {
+    w: &'a Working,
+    tree: &'a TriangleTree,
+    /// Boundary edges of the working mesh as (a, b) vertex pairs.
+    boundary: Vec<[usize; 2]>,
+    boundary_tree: TriangleTree,
+}
+
+impl<'a> Surface<'a> {
+    fn new(w: &'a Working, tree: &'a TriangleTree) -> Self {
+        let p = &w.data.positions;
+        let boundary: Vec<[usize; 2]> = w
+            .data
+            .mesh
+            .boundary_loops()
+            .iter()
+            .flat_map(|lp| (0..lp.len()).map(move |i| [lp[i], lp[(i + 1) % lp.len()]]))
+            .collect();
+        // Degenerate triangles (a, b, b) make the segment tree reuse the triangle tree.
+        let boundary_tree =
+            TriangleTree::new(boundary.iter().map(|&[a, b]| [p[a], p[b], p[b]]).collect());
+        Self {
+            w,
+            tree,
+            boundary,
+            boundary_tree,
+        }
+    }
+
+    fn on_surface(&self, x: DVec3) -> DVec3 {
+        self.tree.closest(x).map_or(x, |c| c.point)
+    }
+
+    /// Closest point on the boundary and the boundary edge it lies on.
+    fn on_boundary(&self, x: DVec3) -> Option<(DVec3, [usize; 2])> {
+        let c = self.boundary_tree.closest(x)?;
+        let [a, b] = self.boundary[c.triangle];
+        let p = &self.w.data.positions;
+        Some((closest_on_segment(x, p[a], p[b]), [a, b]))
+    }
+
+    fn project(&self, ex: &Extracted, v: usize) -> DVec3 {
+        let x = ex.positions[v];
+        if ex.corner[v] {
+            // The corner member nearest to the cluster centre.
+            let p = &self.w.data.positions;
+            let m = &self.w.data.mesh;
+            return ex.members[v]
+                .iter()
+                .filter(|&&u| m.is_boundary_vertex(u))
+                .map(|&u| p[u])
+                .min_by(|a, b| a.distance(x).total_cmp(&b.distance(x)))
+                .unwrap_or(x);
+        }
+        if ex.on_boundary[v] {
+            return self.on_boundary(x).map_or(x, |(y, _)| y);
+        }
+        self.on_surface(x)
+    }
+}
+
+/// Every face split at its centroid and edge midpoints: n-gon → n quads.
+fn split_into_quads(ex: Extracted, surface: &Surface) -> Extracted {
+    let mut out = ex.clone();
+    out.faces.clear();
+    let mut mid: std::collections::HashMap<(usize, usize), usize> = Default::default();
+    // An edge on the boundary has only one face: its midpoint goes onto the boundary.
+    let mut count: std::collections::HashMap<(usize, usize), usize> = Default::default();
+    for f in &ex.faces {
+        for k in 0..f.len() {
+            let (a, b) = (f[k], f[(k + 1) % f.len()]);
+            *count.entry((a.min(b), a.max(b))).or_default() += 1;
+        }
+    }
+    let push = |out: &mut Extracted, x: DVec3, n: DVec3, boundary: bool| {
+        out.positions.push(x);
+        out.normals.push(n);
+        out.members.push(Vec::new());
+        out.on_boundary.push(boundary);
+        out.corner.push(false);
+        out.positions.len() - 1
+    };
+    for f in &ex.faces {
+        let k = f.len();
+        let c = f.iter().map(|&v| ex.positions[v]).sum::<DVec3>() / k as f64;
+        let n = f
+            .iter()
+            .map(|&v| ex.normals[v])
+            .sum::<DVec3>()
+            .normalize_or_zero();
+        let centre = push(&mut out, surface.on_surface(c), n, false);
+        let mids: Vec<usize> = (0..k)
+            .map(|i| {
+                let (a, b) = (f[i], f[(i + 1) % k]);
+                let key = (a.min(b), a.max(b));
+                *mid.entry(key).or_insert_with(|| {
+                    let x = 0.5 * (ex.positions[a] + ex.positions[b]);
+                    let on_b = count[&key] == 1 && ex.on_boundary[a] && ex.on_boundary[b];
+                    let y = if on_b {
+                        surface.on_boundary(x).map_or(x, |(y, _)| y)
+                    } else {
+                        surface.on_surface(x)
+                    };
+                    let nn = (ex.normals[a] + ex.normals[b]).normalize_or_zero();
+                    push(&mut out, y, nn, on_b)
+                })
+            })
+            .collect();
+        for i in 0..k {
+            out.faces
+                .push(vec![f[i], mids[i], centre, mids[(i + k - 1) % k]]);
+        }
+    }
+    out
+}
+
+/// Tangential Laplacian relaxation: interior vertices move to the mean of their neighbours
+/// within their tangent plane, boundary vertices along the boundary, corners stay; then back
+/// onto the surface.
+fn relax(mut data: MeshData, ex: &Extracted, surface: &Surface, steps: usize) -> MeshData {
+    let m = &data.mesh;
+    for _ in 0..steps {
+        let p = &data.positions;
+        let next: Vec<DVec3> = (0..m.n_vertices())
+            .map(|v| {
+                if ex.corner[v] {
+                    return p[v];
+                }
+                let nbs = m.vertex_neighbors(v);
+                let boundary = m.is_boundary_vertex(v);
+                let used: Vec<usize> = if boundary {
+                    nbs.iter()
+                        .copied()
+                        .filter(|&w| m.find_edge(v, w).is_some_and(|e| m.is_boundary_edge(e)))
+                        .collect()
+                } else {
+                    nbs
+                };
+                let mean = used.iter().map(|&w| p[w]).sum::<DVec3>() / used.len().max(1) as f64;
+                let n = m.vertex_normal(p, v);
+                let d = mean - p[v];
+                let x = p[v] + 0.5 * (d - n * d.dot(n));
+                if boundary && ex.on_boundary[v] {
+                    surface.on_boundary(x).map_or(x, |(y, _)| y)
+                } else {
+                    surface.on_surface(x)
+                }
+            })
+            .collect();
+        data.positions = next;
+    }
+    data
+}
+
+/// Output vertex supported if it holds a supported input vertex, or lies on a boundary edge
+/// of the working mesh between two supported vertices (split vertices inherit from both).
+fn carry_supports(data: &MeshData, ex: &Extracted, w: &Working, supports: &[bool]) -> Vec<bool> {
+    let n = data.positions.len();
+    if supports.is_empty() {
+        return vec![false; n];
+    }
+    let flags = w.extend_vertex_data(supports, |a, b| *a && *b);
+    let p = &w.data.positions;
+    let m = &w.data.mesh;
+    let boundary: Vec<[usize; 2]> = m
+        .boundary_loops()
+        .iter()
+        .flat_map(|lp| (0..lp.len()).map(move |i| [lp[i], lp[(i + 1) % lp.len()]]))
+        .collect();
+    (0..n)
+        .map(|v| {
+            if ex.members[v]
+                .iter()
+                .any(|&u| flags[u] && m.is_boundary_vertex(u))
+            {
+                return true;
+            }
+            if !data.mesh.is_boundary_vertex(v) {
+                return false;
+            }
+            let x = data.positions[v];
+            boundary
+                .iter()
+                .min_by(|a, b| {
+                    let da = closest_on_segment(x, p[a[0]], p[a[1]]).distance(x);
+                    let db = closest_on_segment(x, p[b[0]], p[b[1]]).distance(x);
+                    da.total_cmp(&db)
+                })
+                .is_some_and(|&[a, b]| flags[a] && flags[b])
+        })
+        .collect()
+}
+
+fn band_faces(m: &PolyMesh, p: &[DVec3], band: Option<f64>) -> Vec<bool> {
+    let mut in_band = vec![false; m.n_faces()];
+    if let Some(b) = band {
+        for (f, _, _) in boundary_band(m, p, b) {
+            in_band[f] = true;
+        }
+    }
+    in_band
+}

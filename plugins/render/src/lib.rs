@@ -1,0 +1,155 @@
+//! Nervi viewer: the real-time form-finding playground (DESIGN §1, `nervi view`).
+//!
+//! The design is solved in its own headless `World` in the background ([`solver_host`]); the
+//! bevy app here draws a [`solver_host::Snapshot`] of it ([`viewport`], [`overlays`]), turns
+//! mouse and keys into edits ([`interaction`]) that are undoable ([`undo`],
+//! [`design_state`]), and shows the egui side panel ([`panel`]). Pure logic (colour maps,
+//! picking, camera framing, undo, mesh buffers) is separate from the systems and unit-tested.
+
+pub mod camera;
+pub mod colormap;
+pub mod design_state;
+pub mod interaction;
+pub mod mesh_build;
+pub mod overlays;
+mod panel;
+pub mod picking;
+pub mod screenshot;
+pub mod solver_host;
+pub mod undo;
+pub mod viewport;
+
+pub use design_state::{TermControl, TermControls};
+pub use overlays::{Cross, CrossField, CrossFieldSource, CrossFieldSources};
+pub use solver_host::LoadedDesign;
+
+use bevy::prelude::*;
+use bevy::window::{PresentMode, WindowResolution};
+use bevy_egui::{EguiPlugin, EguiPrimaryContextPass};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Loads a scene or mesh file into a solver world (the application knows the file formats
+/// and the plugin set; the viewer does not).
+#[derive(Resource, Clone)]
+pub struct DesignLoader(pub Arc<LoadFn>);
+
+pub type LoadFn = dyn Fn(&Path) -> Result<LoadedDesign, String> + Send + Sync;
+
+/// How to run the viewer.
+pub struct ViewerConfig {
+    pub loader: Option<DesignLoader>,
+    pub controls: TermControls,
+    pub cross_fields: CrossFieldSources,
+    /// Write a screenshot after this many frames and exit.
+    pub screenshot: Option<(PathBuf, u32)>,
+    /// Start with the solver running.
+    pub play: bool,
+    pub window_size: (u32, u32),
+}
+
+impl Default for ViewerConfig {
+    fn default() -> Self {
+        Self {
+            loader: None,
+            controls: TermControls::default(),
+            cross_fields: CrossFieldSources::default(),
+            screenshot: None,
+            play: false,
+            window_size: (1440, 900),
+        }
+    }
+}
+
+/// The viewer's systems and resources (needs `DefaultPlugins` and `EguiPlugin`).
+pub struct NerviRenderPlugin;
+
+impl Plugin for NerviRenderPlugin {
+    fn build(&self, app: &mut App) {
+        use camera::*;
+        app.init_resource::<FrameRequest>()
+            .init_resource::<PointerCapture>()
+            .init_resource::<viewport::ViewSettings>()
+            .init_resource::<viewport::LegendInfo>()
+            .init_resource::<viewport::PanelWidth>()
+            .init_resource::<overlays::Hover>()
+            .init_resource::<overlays::CrossFieldSources>()
+            .init_resource::<TermControls>()
+            .init_resource::<interaction::Tool>()
+            .init_resource::<interaction::Drag>()
+            .init_resource::<panel::PanelState>()
+            .add_systems(Startup, viewport::setup_viewport)
+            .add_systems(EguiPrimaryContextPass, panel::side_panel)
+            .add_systems(
+                Update,
+                (
+                    interaction::update_pointer_capture,
+                    interaction::keyboard_shortcuts,
+                    interaction::pointer_interaction,
+                    camera_controls,
+                    solver_host::drive_solver,
+                    viewport::fit_camera,
+                    apply_orbit,
+                    viewport::update_design_meshes,
+                    overlays::draw_overlays,
+                )
+                    .chain(),
+            );
+    }
+}
+
+/// Opens the playground on `design` and runs until the window is closed (or the screenshot
+/// is written).
+pub fn run_viewer(design: LoadedDesign, config: ViewerConfig) -> Result<(), String> {
+    let title = format!("Nervi — {}", design.label);
+    let (host, mut edits, snapshot) =
+        solver_host::host_design(design, &config.controls, &config.cross_fields)?;
+    edits.dirty = Default::default();
+    let mut host = host;
+    host.running = config.play;
+    let mut app = App::new();
+    let (w, h) = config.window_size;
+    app.add_plugins(
+        DefaultPlugins
+            .set(WindowPlugin {
+                primary_window: Some(Window {
+                    title,
+                    resolution: WindowResolution::new(w, h).with_scale_factor_override(1.0),
+                    present_mode: PresentMode::AutoNoVsync,
+                    ..default()
+                }),
+                ..default()
+            })
+            .set(bevy::log::LogPlugin {
+                level: bevy::log::Level::WARN,
+                filter: "wgpu=error,naga=warn,bevy_render=warn,bevy_winit=warn".into(),
+                ..default()
+            }),
+    )
+    .add_plugins(EguiPlugin::default())
+    .add_plugins(NerviRenderPlugin)
+    .insert_resource(config.controls)
+    .insert_resource(config.cross_fields)
+    .insert_resource(host)
+    .insert_resource(edits)
+    .insert_resource(snapshot)
+    .insert_resource(camera::FrameRequest(true));
+    if let Some(loader) = config.loader {
+        app.insert_resource(loader);
+    }
+    if let Some((path, frames)) = config.screenshot {
+        screenshot::add_to(&mut app, screenshot::ScreenshotPlan::new(path, frames));
+    }
+    let exit = app.run();
+    if let Some(err) = app
+        .world()
+        .get_resource::<screenshot::ScreenshotError>()
+        .and_then(|e| e.0.clone())
+    {
+        return Err(err);
+    }
+    match exit {
+        AppExit::Success => Ok(()),
+        AppExit::Error(code) => Err(format!("the viewer exited with code {code}")),
+    }
+}

@@ -1,0 +1,134 @@
+//! Panel sections that report: display switches with the colour legends, the metrics table
+//! and the convergence plot (log₁₀ of each term's RMS residual per iteration).
+
+use crate::colormap::{self, Rgb};
+use crate::solver_host::Snapshot;
+use crate::viewport::{LegendInfo, ViewSettings};
+use bevy_egui::egui;
+use egui_plot::{Legend, Line, Plot, PlotPoints};
+
+fn color32(c: Rgb) -> egui::Color32 {
+    let b = |x: f32| (x.clamp(0.0, 1.0) * 255.0).round() as u8;
+    egui::Color32::from_rgb(b(c[0]), b(c[1]), b(c[2]))
+}
+
+/// A horizontal colour bar with labels at its ends and middle.
+fn legend_bar(ui: &mut egui::Ui, stops: &[(f64, Rgb)], label: impl Fn(f64) -> String) {
+    let (rect, _) = ui.allocate_exact_size(
+        egui::vec2(ui.available_width().min(260.0), 14.0),
+        egui::Sense::hover(),
+    );
+    let n = stops.len().max(2) - 1;
+    let w = rect.width() / n as f32;
+    for (i, (_, c)) in stops.iter().take(n).enumerate() {
+        let r = egui::Rect::from_min_size(
+            rect.min + egui::vec2(i as f32 * w, 0.0),
+            egui::vec2(w + 0.5, rect.height()),
+        );
+        ui.painter().rect_filled(r, 0.0, color32(*c));
+    }
+    ui.horizontal(|ui| {
+        if let (Some(first), Some(last)) = (stops.first(), stops.last()) {
+            ui.small(label(first.0));
+            ui.add_space((rect.width() - 90.0).max(0.0) * 0.5);
+            ui.small(label(stops[stops.len() / 2].0));
+            ui.add_space((rect.width() - 90.0).max(0.0) * 0.5);
+            ui.small(label(last.0));
+        }
+    });
+}
+
+pub(super) fn display(ui: &mut egui::Ui, view: &mut ViewSettings, legend: &LegendInfo) {
+    egui::CollapsingHeader::new("Display")
+        .default_open(true)
+        .show(ui, |ui| {
+            ui.horizontal_wrapped(|ui| {
+                ui.checkbox(&mut view.show_faces, "faces");
+                ui.checkbox(&mut view.show_beams, "beams");
+                ui.checkbox(&mut view.show_glyphs, "supports/handles");
+                ui.checkbox(&mut view.show_loads, "loads");
+                ui.checkbox(&mut view.show_grid, "grid");
+                ui.checkbox(&mut view.show_crosses, "directions");
+            });
+            ui.label(format!(
+                "Faces: planarity error (max now {:.2} %)",
+                legend.planarity_max_pct
+            ));
+            let scale = view.planarity_scale_pct;
+            legend_bar(
+                ui,
+                &colormap::legend_stops(0.0, scale, 16, |v| colormap::planarity_color(v, scale)),
+                |v| format!("{v:.2} %"),
+            );
+            ui.add(
+                egui::Slider::new(&mut view.planarity_scale_pct, 0.05..=20.0)
+                    .logarithmic(true)
+                    .text("% = red"),
+            );
+            match legend.force_max_kn {
+                Some(m) => {
+                    ui.label("Beams: axial force (blue tension, red compression)");
+                    legend_bar(
+                        ui,
+                        &colormap::legend_stops(-m, m, 16, |v| colormap::force_color(v, m)),
+                        |v| format!("{v:.1} kN"),
+                    );
+                }
+                None => {
+                    ui.small("Beams: no equilibrium on this design (steel grey)");
+                }
+            }
+        });
+}
+
+pub(super) fn metrics(ui: &mut egui::Ui, s: &Snapshot) {
+    egui::CollapsingHeader::new("Metrics").default_open(true).show(ui, |ui| {
+        if s.metrics.0.is_empty() {
+            ui.label("(after the first step)");
+        }
+        egui::Grid::new("metrics").striped(true).num_columns(3).show(ui, |ui| {
+            for m in &s.metrics.0 {
+                ui.label(&m.label);
+                ui.monospace(format!("{:.4}", m.value));
+                ui.label(&m.unit);
+                ui.end_row();
+            }
+        });
+        let st = &s.stats;
+        if st.iterations > 0 {
+            ui.small(format!(
+                "{} unknowns, {} rows · step {:.1} ms (factor {:.1}, CG iterations {}) · ε {:.1e}",
+                st.variables, st.rows, st.last.step_ms, st.last.factor_ms, st.cg_iterations, st.epsilon
+            ));
+        }
+    });
+}
+
+pub(super) fn convergence(ui: &mut egui::Ui, s: &Snapshot) {
+    egui::CollapsingHeader::new("Convergence")
+        .default_open(true)
+        .show(ui, |ui| {
+            let st = &s.stats;
+            if st.history.iter().all(|h| h.is_empty()) {
+                ui.label("(no iterations yet)");
+                return;
+            }
+            Plot::new("convergence")
+                .height(180.0)
+                .legend(Legend::default())
+                .y_axis_label("log₁₀ RMS residual")
+                .x_axis_label("iteration")
+                .allow_scroll(false)
+                .show(ui, |plot| {
+                    for (term, history) in st.terms.iter().zip(&st.history) {
+                        let points: Vec<[f64; 2]> = history
+                            .iter()
+                            .enumerate()
+                            .filter(|(_, r)| r.is_finite() && **r > 0.0)
+                            .map(|(i, r)| [(i + 1) as f64, r.log10()])
+                            .collect();
+                        plot.line(Line::new(term.name, PlotPoints::from(points)));
+                    }
+                });
+        });
+}

@@ -1,0 +1,336 @@
+//! Background solving. The design lives in a standalone solver `World` (built by the
+//! application with the same plugins as a headless solve, so the term registry matches). Each
+//! frame in which the solver should run, that world is *moved* into a task on bevy's
+//! `AsyncComputeTaskPool`, stepped there, and moved back when the task is done; the render world
+//! only ever reads a [`Snapshot`]. Moving instead of cloning keeps the solver's cached layout,
+//! symbolic factorization and auxiliary unknowns (face normals, force densities) between steps.
+//! Edits made while a step is out are kept in [`Edits`] and applied when the world is home, so
+//! the UI never waits for the solver.
+
+use crate::design_state::{self, Dirty, EditableState, TermControls, TermSetting};
+use crate::overlays::{CrossField, CrossFieldSources};
+use crate::undo::UndoStack;
+use bevy::prelude::*;
+use bevy::tasks::{AsyncComputeTaskPool, Task, futures::check_ready};
+use nervi_core::prelude::*;
+use nervi_core::solver::SolverStates;
+use nervi_geometry::Closeness;
+use std::sync::Arc;
+
+/// A design ready to view: its solver world and entity.
+pub struct LoadedDesign {
+    pub world: World,
+    pub entity: Entity,
+    /// Shown in the title and panel (file name).
+    pub label: String,
+}
+
+/// What the render side sees of the design after the last step or edit.
+#[derive(Resource, Clone)]
+pub struct Snapshot {
+    /// Bumped whenever anything drawn changes.
+    pub revision: u64,
+    pub label: String,
+    pub mesh: Arc<PolyMesh>,
+    pub positions: Vec<DVec3>,
+    pub metrics: Metrics,
+    pub stats: SolverStats,
+    /// Force density per edge (kN/m, + compression) when the design has an equilibrium block.
+    pub force_densities: Option<Vec<f64>>,
+    /// Direction crosses from the registered sources that have data.
+    pub crosses: Vec<CrossField>,
+}
+
+/// Name of the solver block the force colouring reads (owned by `nervi_equilibrium`).
+pub const FORCE_DENSITIES: &str = "force_densities";
+
+impl Snapshot {
+    fn read(
+        world: &World,
+        entity: Entity,
+        label: &str,
+        revision: u64,
+        sources: &CrossFieldSources,
+    ) -> Option<Self> {
+        let e = world.get_entity(entity).ok()?;
+        let mesh = e.get::<PolyMesh>()?.clone();
+        let force_densities = e
+            .get::<Unknowns>()
+            .and_then(|u| u.block(FORCE_DENSITIES))
+            .filter(|w| w.len() == mesh.n_edges())
+            .map(<[f64]>::to_vec);
+        Some(Self {
+            revision,
+            label: label.to_string(),
+            positions: e.get::<Positions>()?.0.clone(),
+            metrics: e.get::<Metrics>().cloned().unwrap_or_default(),
+            stats: e.get::<SolverStats>().cloned().unwrap_or_default(),
+            force_densities,
+            crosses: sources.0.iter().filter_map(|s| s(world, entity)).collect(),
+            mesh: Arc::new(mesh),
+        })
+    }
+
+    /// Axial force per edge (kN, + compression): force density × current length.
+    pub fn axial_forces(&self) -> Option<Vec<f64>> {
+        let w = self.force_densities.as_ref()?;
+        Some(
+            self.mesh
+                .edges()
+                .zip(w)
+                .map(
+                    |([a, b], w)| match (self.positions.get(a), self.positions.get(b)) {
+                        (Some(p), Some(q)) => w * (*p - *q).length(),
+                        _ => 0.0,
+                    },
+                )
+                .collect(),
+        )
+    }
+}
+
+/// The user's edits and their history.
+#[derive(Resource)]
+pub struct Edits {
+    pub state: EditableState,
+    /// As loaded, for Reset.
+    pub initial: EditableState,
+    pub dirty: Dirty,
+    pub undo: UndoStack<EditableState>,
+}
+
+impl Edits {
+    fn new(state: EditableState) -> Self {
+        Self {
+            initial: state.clone(),
+            state,
+            dirty: Dirty::default(),
+            undo: UndoStack::new(200),
+        }
+    }
+
+    /// Records the current state for undo; call before changing `state`.
+    pub fn begin(&mut self) {
+        self.undo.record(self.state.clone());
+    }
+
+    pub fn undo(&mut self) -> bool {
+        match self.undo.undo(self.state.clone()) {
+            Some(s) => self.restore(s),
+            None => false,
+        }
+    }
+
+    pub fn redo(&mut self) -> bool {
+        match self.undo.redo(self.state.clone()) {
+            Some(s) => self.restore(s),
+            None => false,
+        }
+    }
+
+    fn restore(&mut self, s: EditableState) -> bool {
+        self.state = s;
+        self.dirty.merge(Dirty::ALL);
+        true
+    }
+
+    pub fn term_mut(&mut self, name: &str) -> Option<&mut TermSetting> {
+        self.state.terms.iter_mut().find(|t| t.name == name)
+    }
+}
+
+/// Outcome of one background batch of steps.
+struct StepOutcome {
+    converged: bool,
+    error: Option<String>,
+}
+
+/// Owner of the solver world and the playback state.
+#[derive(Resource)]
+pub struct SolverHost {
+    pub entity: Entity,
+    label: String,
+    world: Option<World>,
+    task: Option<Task<(World, StepOutcome)>>,
+    /// Play: step every frame until converged.
+    pub running: bool,
+    /// Take one batch of steps (the Step button).
+    pub step_once: bool,
+    /// A vertex is being dragged: step every frame regardless of `running`.
+    pub dragging: bool,
+    pub status: String,
+    revision: u64,
+}
+
+impl SolverHost {
+    pub fn busy(&self) -> bool {
+        self.task.is_some()
+    }
+
+    /// Runs `f` on the solver world if it is home (not being stepped).
+    pub fn with_world<R>(&mut self, f: impl FnOnce(&mut World, Entity) -> R) -> Option<R> {
+        let e = self.entity;
+        self.world.as_mut().map(|w| f(w, e))
+    }
+}
+
+/// Prepares a loaded design and builds the resources that hold it.
+pub fn host_design(
+    mut design: LoadedDesign,
+    controls: &TermControls,
+    sources: &CrossFieldSources,
+) -> Result<(SolverHost, Edits, Snapshot), String> {
+    let (world, e) = (&mut design.world, design.entity);
+    // Closeness falls back to the solver state's initial shape, which restarts with support
+    // edits: pin it to the shape as loaded instead.
+    if let Ok(mut ent) = world.get_entity_mut(e)
+        && ent.contains::<Closeness>()
+        && !ent.contains::<Reference>()
+        && let (Some(mesh), Some(p)) = (ent.get::<PolyMesh>(), ent.get::<Positions>())
+    {
+        let data = nervi_core::mesh::MeshData {
+            mesh: mesh.clone(),
+            positions: p.0.clone(),
+        };
+        ent.insert(Reference(data));
+    }
+    let state = design_state::capture(world, e, controls)
+        .ok_or_else(|| format!("{}: the scene has no design to view", design.label))?;
+    let snapshot = Snapshot::read(world, e, &design.label, 1, sources)
+        .ok_or_else(|| format!("{}: the design has no mesh", design.label))?;
+    let host = SolverHost {
+        entity: e,
+        label: design.label,
+        world: Some(design.world),
+        task: None,
+        running: false,
+        step_once: false,
+        dragging: false,
+        status: "paused".into(),
+        revision: 1,
+    };
+    Ok((host, Edits::new(state), snapshot))
+}
+
+/// Replaces the viewed design (Open).
+pub fn replace_design(
+    commands: &mut Commands,
+    design: LoadedDesign,
+    controls: &TermControls,
+    sources: &CrossFieldSources,
+) -> Result<(), String> {
+    let (host, edits, snapshot) = host_design(design, controls, sources)?;
+    commands.insert_resource(host);
+    commands.insert_resource(edits);
+    commands.insert_resource(snapshot);
+    commands.insert_resource(crate::camera::FrameRequest(true));
+    Ok(())
+}
+
+/// Forgets the solver's cached state (Reset): the next step starts from the positions.
+pub fn restart_solver(host: &mut SolverHost) {
+    host.with_world(|w, e| {
+        if let Some(mut s) = w.get_resource_mut::<SolverStates>() {
+            s.0.remove(&e);
+        }
+        if let Ok(mut ent) = w.get_entity_mut(e) {
+            ent.insert(SolverStats::default());
+            ent.remove::<Unknowns>();
+        }
+    });
+}
+
+/// Collects finished steps, applies pending edits, starts the next steps.
+pub(crate) fn drive_solver(
+    mut host: ResMut<SolverHost>,
+    mut edits: ResMut<Edits>,
+    mut snapshot: ResMut<Snapshot>,
+    controls: Res<TermControls>,
+    sources: Res<CrossFieldSources>,
+) {
+    let mut changed = false;
+    if let Some(task) = host.task.as_mut()
+        && let Some((world, outcome)) = check_ready(task)
+    {
+        host.task = None;
+        host.world = Some(world);
+        if let Some(err) = outcome.error {
+            host.running = false;
+            host.status = format!("stopped: {err}");
+        } else if outcome.converged && !host.dragging {
+            if host.running {
+                host.status = "converged".into();
+            }
+            host.running = false;
+        }
+        changed = true;
+    }
+    if host.world.is_some() && edits.dirty.any() {
+        let dirty = std::mem::take(&mut edits.dirty);
+        let state = edits.state.clone();
+        if let Some(terms) =
+            host.with_world(|w, e| design_state::apply(w, e, &state, dirty, &controls))
+        {
+            edits.state.terms = terms;
+        }
+        changed = true;
+    }
+    if changed {
+        host.revision += 1;
+        let (rev, label) = (host.revision, host.label.clone());
+        if let Some(s) = host
+            .with_world(|w, e| Snapshot::read(w, e, &label, rev, &sources))
+            .flatten()
+        {
+            // The solver moved the vertices: that is the state the next undo returns to.
+            edits.state.positions.clone_from(&s.positions);
+            *snapshot = s;
+        }
+    }
+    let wanted = host.running || host.dragging || host.step_once;
+    if wanted && let Some(world) = host.world.take() {
+        host.step_once = false;
+        if host.running {
+            host.status = "running".into();
+        }
+        let steps = edits.state.settings.steps_per_frame.max(1);
+        let entity = host.entity;
+        host.task = Some(AsyncComputeTaskPool::get().spawn(async move {
+            let mut world = world;
+            let outcome = step_batch(&mut world, entity, steps);
+            (world, outcome)
+        }));
+    } else if !host.running && !host.busy() && host.status == "running" {
+        host.status = "paused".into();
+    }
+}
+
+fn step_batch(world: &mut World, entity: Entity, steps: usize) -> StepOutcome {
+    for _ in 0..steps {
+        match step_design(world, entity) {
+            Ok(r) if r.converged => {
+                return StepOutcome {
+                    converged: true,
+                    error: None,
+                };
+            }
+            Ok(_) => {}
+            Err(e) => {
+                return StepOutcome {
+                    converged: false,
+                    error: Some(e.to_string()),
+                };
+            }
+        }
+    }
+    StepOutcome {
+        converged: false,
+        error: None,
+    }
+}
+
+/// Saves the current shape as OBJ.
+pub fn save_obj(snapshot: &Snapshot, path: &std::path::Path) -> Result<(), String> {
+    nervi_core::mesh::write_obj(path, &snapshot.mesh, &snapshot.positions)
+        .map_err(|e| e.to_string())
+}

@@ -1,0 +1,213 @@
+//! `nervi remesh`: principal-direction quad remeshing of an OBJ surface.
+//!
+//! Intended clap wiring (in `main.rs`'s `Command` enum):
+//!
+//! ```text
+//! /// Remesh a surface into quads along principal curvature (or a given) field.
+//! Remesh {
+//!     /// Input surface (.obj), triangles or polygons, manifold.
+//!     input: PathBuf,
+//!     /// curvature, stress, or a FIELD.json with per-vertex or per-face directions.
+//!     #[arg(long, default_value = "curvature")]
+//!     guide: String,
+//!     /// Target edge length (model units).
+//!     #[arg(long)]
+//!     edge: f64,
+//!     /// Only quads (default: quad-dominant).
+//!     #[arg(long)]
+//!     pure_quad: bool,
+//!     /// Write the quad mesh (OBJ).
+//!     #[arg(long)]
+//!     out: Option<PathBuf>,
+//!     /// Write the metrics as JSON.
+//!     #[arg(long)]
+//!     json: Option<PathBuf>,
+//! },
+//! ```
+//! and `Command::Remesh { input, guide, edge, pure_quad, out, json } =>
+//! nervi::remesh_cmd::run(RemeshArgs { input, guide, edge, pure_quad, out, json })`.
+//!
+//! FIELD.json: `{"vertex_directions": [[x, y, z], …], "vertex_weights": [w, …]}` (one per
+//! input vertex) or the same with `face_` (one per input face); weights are optional (1).
+
+use nervi_core::mesh::obj::{read_obj, write_obj};
+use nervi_core::mesh::{DVec3, MeshData};
+use nervi_remesh::{Guide, RemeshMetrics, RemeshSettings, remesh};
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+
+pub struct RemeshArgs {
+    pub input: PathBuf,
+    pub guide: String,
+    pub edge: f64,
+    pub pure_quad: bool,
+    pub out: Option<PathBuf>,
+    pub json: Option<PathBuf>,
+}
+
+pub fn run(args: RemeshArgs) -> Result<(), String> {
+    let data = read_obj(&args.input).map_err(|e| format!("{}: {e}", args.input.display()))?;
+    let guide = parse_guide(&args.guide, &data)?;
+    let mut settings = RemeshSettings::new(args.edge);
+    settings.pure_quad = args.pure_quad;
+    let result = remesh(&data, &guide, &[], &settings).map_err(|e| e.to_string())?;
+    print!("{}", metrics_table(&result.metrics));
+    if let Some(path) = &args.out {
+        write_obj(path, &result.data.mesh, &result.data.positions).map_err(|e| e.to_string())?;
+    }
+    if let Some(path) = &args.json {
+        let v = metrics_json(&result.metrics);
+        std::fs::write(path, format!("{v:#}\n"))
+            .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// For `nervi bench remesh`: remeshes the benchmark roof of `2 n²` triangles at `edge` and
+/// returns the metrics (with the wall time in `seconds`) as one JSON object.
+pub fn bench(n: usize, edge: f64) -> Result<Value, String> {
+    if n == 0 {
+        return Err("--grid must be positive".into());
+    }
+    let data = nervi_remesh::bench_roof(n);
+    let triangles = data.mesh.n_faces();
+    let start = std::time::Instant::now();
+    let r = remesh(
+        &data,
+        &Guide::Curvature { radius: None },
+        &[],
+        &RemeshSettings::new(edge),
+    )
+    .map_err(|e| e.to_string())?;
+    let mut v = metrics_json(&r.metrics);
+    v["input_triangles"] = json!(triangles);
+    v["total_seconds"] = json!(start.elapsed().as_secs_f64());
+    Ok(v)
+}
+
+fn parse_guide(guide: &str, data: &MeshData) -> Result<Guide, String> {
+    match guide {
+        "curvature" => Ok(Guide::Curvature { radius: None }),
+        "stress" => Err(
+            "--guide stress is not available yet: it needs the principal stress directions \
+             of the equilibrium plugin; pass them as a FIELD.json meanwhile"
+                .into(),
+        ),
+        path => read_field(Path::new(path), data),
+    }
+}
+
+fn read_field(path: &Path, data: &MeshData) -> Result<Guide, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        format!(
+            "--guide {}: expected curvature, stress or a field JSON file ({e})",
+            path.display()
+        )
+    })?;
+    let v: Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let (per, n) = if v.get("vertex_directions").is_some() {
+        ("vertex", data.positions.len())
+    } else if v.get("face_directions").is_some() {
+        ("face", data.mesh.n_faces())
+    } else {
+        return Err(format!(
+            "{}: needs \"vertex_directions\" or \"face_directions\"",
+            path.display()
+        ));
+    };
+    let dirs = v[format!("{per}_directions")]
+        .as_array()
+        .ok_or_else(|| format!("{}: {per}_directions must be an array", path.display()))?
+        .iter()
+        .enumerate()
+        .map(|(i, d)| {
+            let c: Option<Vec<f64>> = d
+                .as_array()
+                .map(|a| a.iter().filter_map(Value::as_f64).collect());
+            match c.as_deref() {
+                Some([x, y, z]) => Ok(DVec3::new(*x, *y, *z)),
+                _ => Err(format!(
+                    "{}: {per} direction {i} is not [x, y, z]",
+                    path.display()
+                )),
+            }
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let weights = match v.get(format!("{per}_weights")) {
+        None => vec![1.0; dirs.len()],
+        Some(w) => w
+            .as_array()
+            .and_then(|a| a.iter().map(Value::as_f64).collect::<Option<Vec<_>>>())
+            .ok_or_else(|| format!("{}: {per}_weights must be numbers", path.display()))?,
+    };
+    if dirs.len() != n || weights.len() != n {
+        return Err(format!(
+            "{}: {} directions and {} weights for {n} {per}s",
+            path.display(),
+            dirs.len(),
+            weights.len()
+        ));
+    }
+    if dirs.iter().all(|d| d.length_squared() == 0.0) || weights.iter().all(|&w| w == 0.0) {
+        return Err(format!(
+            "{}: the field is degenerate (all zero)",
+            path.display()
+        ));
+    }
+    Ok(if per == "vertex" {
+        Guide::VertexField {
+            directions: dirs,
+            weights,
+        }
+    } else {
+        Guide::FaceField {
+            directions: dirs,
+            weights,
+        }
+    })
+}
+
+pub fn metrics_json(m: &RemeshMetrics) -> Value {
+    json!({
+        "vertices": m.vertices,
+        "faces": m.faces,
+        "quad_fraction": m.quad_fraction,
+        "singular_vertices": m.singular_vertices,
+        "field_cones": m.field_cones,
+        "alignment_mean_deg": m.alignment_mean_deg,
+        "alignment_p95_deg": m.alignment_p95_deg,
+        "alignment_max_deg": m.alignment_max_deg,
+        "alignment_edges": m.alignment_edges,
+        "field_alignment_mean_deg": m.field_alignment_mean_deg,
+        "edge_length_mean": m.edge_length_mean,
+        "edge_length_cv": m.edge_length_cv,
+        "min_corner_angle_deg": m.min_corner_angle_deg,
+        "hausdorff_relative": m.hausdorff_relative,
+        "flipped_faces": m.flipped_faces,
+        "seconds": m.seconds,
+    })
+}
+
+fn metrics_table(m: &RemeshMetrics) -> String {
+    format!(
+        "vertices {}\nfaces {}\nquad fraction {:.2} %\nsingular vertices {}\nfield cones {}\n\
+         alignment mean / p95 / max {:.2} / {:.2} / {:.2} ° ({} edges)\n\
+         edge length mean {:.4}, cv {:.3}\nmin corner angle {:.1} °\n\
+         Hausdorff {:.3} % of the diagonal\nflipped faces {}\ntime {:.2} s\n",
+        m.vertices,
+        m.faces,
+        100.0 * m.quad_fraction,
+        m.singular_vertices,
+        m.field_cones,
+        m.alignment_mean_deg,
+        m.alignment_p95_deg,
+        m.alignment_max_deg,
+        m.alignment_edges,
+        m.edge_length_mean,
+        m.edge_length_cv,
+        m.min_corner_angle_deg,
+        100.0 * m.hausdorff_relative,
+        m.flipped_faces,
+        m.seconds
+    )
+}

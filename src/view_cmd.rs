@@ -1,0 +1,130 @@
+//! `nervi view SCENE.toml|MESH.obj [--screenshot out.png --frames N] [--play]`: the interactive
+//! form-finding playground (`nervi_render`). Here the application supplies what the viewer
+//! cannot know: how files become designs (scene files, the plugin set) and the
+//! equilibrium-specific panels and overlays.
+
+use clap::Args;
+use nervi::scene::{Scene, default_weight};
+use nervi_core::mesh::DVec3;
+use nervi_core::mesh::obj::read_obj;
+use nervi_render::{
+    Cross, CrossField, CrossFieldSource, CrossFieldSources, DesignLoader, LoadedDesign,
+    TermControl, TermControls, ViewerConfig,
+};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+#[derive(Args, Debug, Clone)]
+pub struct ViewArgs {
+    /// Scene file (.toml) or mesh (.obj; planarity, fairness and closeness are added).
+    pub input: PathBuf,
+    /// Render `--frames` frames, write this PNG and exit (headless checks).
+    #[arg(long)]
+    pub screenshot: Option<PathBuf>,
+    /// Frames to render before the screenshot.
+    #[arg(long, default_value_t = 30)]
+    pub frames: u32,
+    /// Start with the solver running.
+    #[arg(long)]
+    pub play: bool,
+    /// Window size in pixels, WIDTHxHEIGHT.
+    #[arg(long, default_value = "1440x900", value_parser = parse_size)]
+    pub size: (u32, u32),
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once('x')
+        .ok_or_else(|| format!("`{s}`: expected WIDTHxHEIGHT, e.g. 1280x800"))?;
+    let parse = |v: &str| {
+        v.trim()
+            .parse::<u32>()
+            .ok()
+            .filter(|n| (64..=8192).contains(n))
+    };
+    match (parse(w), parse(h)) {
+        (Some(w), Some(h)) => Ok((w, h)),
+        _ => Err(format!("`{s}`: width and height must be 64..8192 pixels")),
+    }
+}
+
+pub fn run(args: ViewArgs) -> Result<(), String> {
+    let design = load(&args.input)?;
+    let config = ViewerConfig {
+        loader: Some(DesignLoader(Arc::new(load))),
+        controls: TermControls::default().with(TermControl::new::<nervi_equilibrium::Equilibrium>(
+            |c| &mut c.weight,
+        )),
+        cross_fields: CrossFieldSources(vec![stress_directions()]),
+        screenshot: args.screenshot.map(|p| (p, args.frames)),
+        play: args.play,
+        window_size: args.size,
+    };
+    nervi_render::run_viewer(design, config)
+}
+
+/// A scene or OBJ file as a design in a headless world with every plugin.
+fn load(path: &Path) -> Result<LoadedDesign, String> {
+    let label = path
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| path.display().to_string());
+    let scene = match path.extension().and_then(|e| e.to_str()) {
+        Some("toml") => Scene::load(path).map_err(|e| e.to_string())?,
+        Some("obj") => {
+            let data = read_obj(path).map_err(|e| e.to_string())?;
+            let terms = ["planarity", "fairness", "closeness"]
+                .map(|n| (n.to_string(), default_weight(n)))
+                .to_vec();
+            Scene::from_mesh(&label, data, terms)?
+        }
+        _ => {
+            return Err(format!(
+                "{}: expected a .toml scene or an .obj mesh",
+                path.display()
+            ));
+        }
+    };
+    let mut app = nervi::headless_app();
+    let entity = scene.spawn(app.world_mut());
+    Ok(LoadedDesign {
+        world: std::mem::take(app.world_mut()),
+        entity,
+        label,
+    })
+}
+
+/// Principal directions of the projected stress estimate (eq. 4.4) at the free vertices,
+/// drawn in plan and scaled by |principal value| over the largest one.
+fn stress_directions() -> CrossFieldSource {
+    Arc::new(|world, entity| {
+        let out = nervi_equilibrium::outputs(world, entity)?;
+        let max = out
+            .stress
+            .iter()
+            .flat_map(|s| s.principal)
+            .filter(|v| v.is_finite())
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        if max <= 0.0 {
+            return None;
+        }
+        let positions = world.get::<nervi_core::schema::Positions>(entity)?;
+        let crosses = out
+            .stress
+            .iter()
+            .zip(&positions.0)
+            .filter(|(s, _)| s.principal.iter().any(|v| *v != 0.0))
+            .map(|(s, &at)| Cross {
+                at,
+                dirs: [0, 1].map(|k| {
+                    let d = s.directions[k] * (s.principal[k].abs() / max);
+                    DVec3::new(d.x, d.y, 0.0)
+                }),
+            })
+            .collect();
+        Some(CrossField {
+            name: "principal stress".into(),
+            crosses,
+        })
+    })
+}

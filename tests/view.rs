@@ -1,0 +1,196 @@
+//! `nervi view … --screenshot`: the playground renders under Xvfb with the software Vulkan
+//! driver (llvmpipe), and the picture shows the expected colour coding. `.ci/run` installs
+//! xvfb, mesa-vulkan-drivers and imagemagick (`convert` decodes the PNG here).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const SIZE: (usize, usize) = (1024, 640);
+/// The side panel is about 330 px wide: only pixels right of this are the viewport.
+const VIEWPORT_LEFT: usize = 380;
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("nervi-view-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn asset(rel: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join(rel)
+        .display()
+        .to_string()
+}
+
+/// Runs `nervi view SCENE --screenshot PNG` under `xvfb-run` and returns the RGB pixels.
+fn screenshot(scene: &str, png: &Path, extra: &[&str]) -> Vec<[u8; 3]> {
+    let size = format!("{}x{}", SIZE.0, SIZE.1);
+    let mut args = vec![
+        "-a".to_string(),
+        "-s".into(),
+        format!("-screen 0 {}x{}x24", SIZE.0, SIZE.1),
+        env!("CARGO_BIN_EXE_nervi").into(),
+        "view".into(),
+        scene.into(),
+        "--screenshot".into(),
+        png.display().to_string(),
+        "--size".into(),
+        size,
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let out = Command::new("xvfb-run")
+        .args(&args)
+        // llvmpipe: the software Vulkan driver of mesa-vulkan-drivers.
+        .env("WGPU_BACKEND", "vulkan")
+        .output()
+        .expect("xvfb-run is missing: install xvfb (see .ci/run)");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "nervi view failed: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    decode(png)
+}
+
+/// PNG → RGB pixels via ImageMagick's binary PPM.
+fn decode(png: &Path) -> Vec<[u8; 3]> {
+    let out = Command::new("convert")
+        .arg(png)
+        .args(["-depth", "8", "ppm:-"])
+        .output()
+        .expect("convert is missing: install imagemagick (see .ci/run)");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let data = out.stdout;
+    // Header: "P6\n<w> <h>\n255\n".
+    let mut fields = Vec::new();
+    let mut i = 0;
+    while fields.len() < 4 {
+        while data[i].is_ascii_whitespace() {
+            i += 1;
+        }
+        let start = i;
+        while !data[i].is_ascii_whitespace() {
+            i += 1;
+        }
+        fields.push(String::from_utf8_lossy(&data[start..i]).into_owned());
+    }
+    let (w, h): (usize, usize) = (fields[1].parse().unwrap(), fields[2].parse().unwrap());
+    assert_eq!(
+        (fields[0].as_str(), w, h),
+        ("P6", SIZE.0, SIZE.1),
+        "screenshot size"
+    );
+    data[i + 1..]
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect()
+}
+
+/// Pixels of the 3D viewport (right of the panel).
+fn viewport(pixels: &[[u8; 3]]) -> Vec<[u8; 3]> {
+    pixels
+        .chunks(SIZE.0)
+        .flat_map(|row| row[VIEWPORT_LEFT..].iter().copied())
+        .collect()
+}
+
+fn share(pixels: &[[u8; 3]], pred: impl Fn([i32; 3]) -> bool) -> f64 {
+    let n = pixels
+        .iter()
+        .filter(|p| pred([p[0] as i32, p[1] as i32, p[2] as i32]))
+        .count();
+    n as f64 / pixels.len() as f64
+}
+
+fn reddish(p: [i32; 3]) -> bool {
+    p[0] > 120 && p[0] - p[1] > 50 && p[0] - p[2] > 50
+}
+
+fn bluish(p: [i32; 3]) -> bool {
+    p[2] > 120 && p[2] - p[0] > 60 && p[2] - p[1] > 30
+}
+
+fn assert_not_blank(pixels: &[[u8; 3]]) {
+    let background = pixels[pixels.len() - 1];
+    let other = share(pixels, |p| {
+        (0..3).any(|k| (p[k] - background[k] as i32).abs() > 24)
+    });
+    assert!(
+        other > 0.15,
+        "only {:.1} % of the viewport differs from the background",
+        100.0 * other
+    );
+}
+
+#[test]
+fn dome_view_shows_planarity_colouring() {
+    let png = tmp("dome.png");
+    let pixels = screenshot(&asset("assets/scenes/dome.toml"), &png, &["--frames", "12"]);
+    let vp = viewport(&pixels);
+    assert_not_blank(&vp);
+    let red = share(&vp, reddish);
+    let blue = share(&vp, bluish);
+    assert!(
+        red > 0.01,
+        "noisy dome faces should show planarity error in red: {:.2} %",
+        100.0 * red
+    );
+    assert!(
+        blue < 0.001,
+        "no forces without equilibrium, yet {:.2} % blue",
+        100.0 * blue
+    );
+}
+
+#[test]
+fn equilibrium_view_shows_force_colouring() {
+    // Form-found hypar: it carries load as arches (compression) one way and cables (tension)
+    // the other; planarity whitens the faces so the beams' colours stand out.
+    let scene = tmp("hypar_eq.toml");
+    std::fs::write(
+        &scene,
+        format!(
+            "[mesh]\nfile = \"{}\"\n[supports]\nboundary = \"fixed\"\n[loads]\n\
+             self_weight_kn_per_m = 0.5\narea_kn_per_m2 = 1.5\n[constraints]\n\
+             equilibrium = 1.0\nplanarity = 1.0\nfairness = 0.01\ncloseness = 0.01\n",
+            asset("assets/meshes/hypar_16x16.obj").replace('\\', "/")
+        ),
+    )
+    .unwrap();
+    let png = tmp("hypar_eq.png");
+    let pixels = screenshot(
+        &scene.display().to_string(),
+        &png,
+        &["--frames", "20", "--play"],
+    );
+    let vp = viewport(&pixels);
+    assert_not_blank(&vp);
+    let blue = share(&vp, bluish);
+    let red = share(&vp, reddish);
+    assert!(
+        blue > 0.002,
+        "tension members should be blue: {:.3} %",
+        100.0 * blue
+    );
+    assert!(
+        red > 0.002,
+        "compression members should be red: {:.3} %",
+        100.0 * red
+    );
+}
+
+#[test]
+fn view_reports_bad_scene_in_one_line() {
+    let out = Command::new(env!("CARGO_BIN_EXE_nervi"))
+        .args(["view", "does/not/exist.toml", "--screenshot", "x.png"])
+        .output()
+        .expect("run nervi");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.starts_with("nervi: error: ") && err.contains("exist.toml"),
+        "{err}"
+    );
+}
