@@ -107,7 +107,7 @@ enum Bench {
         #[arg(long, default_value = "amd")]
         ordering: String,
     },
-    /// Quad remeshing of the analytic roof triangulated on an N×N grid (N = 122: 19,764 triangles).
+    /// Quad remeshing of the analytic 12 m × 8 m roof on N × 2N/3 cells (N = 122: 19,764 triangles).
     Remesh {
         #[arg(long, default_value_t = 122)]
         grid: usize,

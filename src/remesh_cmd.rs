@@ -46,8 +46,23 @@ pub struct RemeshArgs {
 }
 
 pub fn run(args: RemeshArgs) -> Result<(), String> {
-    let data = read_obj(&args.input).map_err(|e| format!("{}: {e}", args.input.display()))?;
-    let guide = parse_guide(&args.guide, &data)?;
+    let is_scene = args.input.extension().and_then(|e| e.to_str()) == Some("toml");
+    let (data, guide) = match (is_scene, args.guide.as_str()) {
+        (true, "stress") => stress_guide(&args.input)?,
+        (true, _) => {
+            return Err(format!(
+                "{}: a scene is remeshed along its principal stress directions only \
+                 (--guide stress); give an OBJ for other guides",
+                args.input.display()
+            ));
+        }
+        (false, _) => {
+            let data =
+                read_obj(&args.input).map_err(|e| format!("{}: {e}", args.input.display()))?;
+            let guide = parse_guide(&args.guide, &data)?;
+            (data, guide)
+        }
+    };
     let mut settings = RemeshSettings::new(args.edge);
     settings.pure_quad = args.pure_quad;
     let result = remesh(&data, &guide, &[], &settings).map_err(|e| e.to_string())?;
@@ -89,12 +104,69 @@ fn parse_guide(guide: &str, data: &MeshData) -> Result<Guide, String> {
     match guide {
         "curvature" => Ok(Guide::Curvature { radius: None }),
         "stress" => Err(
-            "--guide stress is not available yet: it needs the principal stress directions \
-             of the equilibrium plugin; pass them as a FIELD.json meanwhile"
+            "--guide stress needs a scene with equilibrium (SCENE.toml), not a bare mesh: \
+             the stress directions come from solving its force densities"
                 .into(),
         ),
         path => read_field(Path::new(path), data),
     }
+}
+
+/// Solves the scene (which must have `equilibrium`) and returns its solved mesh with the
+/// principal directions of the projected stress estimate (thesis eq. 4.4) lifted from plan to
+/// the tangent planes, weighted by the anisotropy |σ₁ − σ₂|.
+fn stress_guide(path: &Path) -> Result<(MeshData, Guide), String> {
+    let scene = crate::scene::Scene::load(path).map_err(|e| e.to_string())?;
+    if !scene.constraints.iter().any(|(c, _)| c == "equilibrium") {
+        return Err(format!(
+            "{}: --guide stress needs the `equilibrium` constraint in the scene",
+            path.display()
+        ));
+    }
+    let mut app = crate::headless_app();
+    let world = app.world_mut();
+    let e = scene.spawn(world);
+    let iterations = scene.settings.max_iterations;
+    nervi_core::solver::solve(world, e, iterations, |_| {})
+        .map_err(|e| format!("solver failed: {e}"))?;
+    let out =
+        nervi_equilibrium::outputs(world, e).ok_or("the solve produced no force densities")?;
+    let positions = world
+        .get::<nervi_core::schema::Positions>(e)
+        .ok_or("the design lost its positions")?
+        .0
+        .clone();
+    let data = MeshData::new(
+        positions,
+        &scene
+            .data
+            .mesh
+            .faces()
+            .map(<[usize]>::to_vec)
+            .collect::<Vec<_>>(),
+    )
+    .map_err(|e| e.to_string())?;
+    let (mut directions, mut weights) = (Vec::new(), Vec::new());
+    for (v, s) in out.stress.iter().enumerate() {
+        let n = data.mesh.vertex_normal(&data.positions, v);
+        let d = s.directions[0];
+        // The plan direction lifted along z into the tangent plane n·t = 0.
+        let t = DVec3::new(d.x, d.y, -(n.x * d.x + n.y * d.y) / n.z);
+        let ok = n.z.abs() > 1e-2 && t.is_finite();
+        directions.push(if ok { t.normalize() } else { DVec3::X });
+        weights.push(if ok {
+            (s.principal[0] - s.principal[1]).abs()
+        } else {
+            0.0
+        });
+    }
+    Ok((
+        data,
+        Guide::VertexField {
+            directions,
+            weights,
+        },
+    ))
 }
 
 fn read_field(path: &Path, data: &MeshData) -> Result<Guide, String> {

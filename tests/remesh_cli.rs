@@ -1,0 +1,123 @@
+//! End-to-end tests of `nervi remesh` and `nervi bench remesh`.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn nervi(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_nervi"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run nervi")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("nervi-remesh-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn json_of(out: &Output, path: &PathBuf) -> serde_json::Value {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// The equilibrium dome remeshed along its principal stress directions: a clean quad grid
+/// that follows them (issue targets: alignment mean ≤ 5°, p95 ≤ 12°, CV ≤ 0.25, angles ≥ 25°,
+/// Hausdorff ≤ 0.5 %).
+#[test]
+fn scene_remeshed_along_principal_stress() {
+    let (obj, js) = (tmp("stress.obj"), tmp("stress.json"));
+    let out = nervi(&[
+        "remesh",
+        "assets/scenes/dome_equilibrium.toml",
+        "--guide",
+        "stress",
+        "--edge",
+        "2",
+        "--out",
+        obj.to_str().unwrap(),
+        "--json",
+        js.to_str().unwrap(),
+    ]);
+    let v = json_of(&out, &js);
+    assert!(v["quad_fraction"].as_f64().unwrap() >= 0.97, "{v}");
+    assert!(v["alignment_mean_deg"].as_f64().unwrap() <= 5.0, "{v}");
+    assert!(v["alignment_p95_deg"].as_f64().unwrap() <= 12.0, "{v}");
+    assert!(v["edge_length_cv"].as_f64().unwrap() <= 0.25, "{v}");
+    assert!(v["min_corner_angle_deg"].as_f64().unwrap() >= 25.0, "{v}");
+    assert!(v["hausdorff_relative"].as_f64().unwrap() <= 0.005, "{v}");
+    assert_eq!(v["flipped_faces"].as_u64(), Some(0));
+    // The written mesh is a valid OBJ with that many faces.
+    let text = std::fs::read_to_string(&obj).unwrap();
+    let faces = text.lines().filter(|l| l.starts_with("f ")).count() as u64;
+    assert_eq!(Some(faces), v["faces"].as_u64());
+}
+
+#[test]
+fn bad_remesh_requests_are_one_line_errors() {
+    for (args, needle) in [
+        (
+            vec![
+                "remesh",
+                "assets/meshes/dome_20x20.obj",
+                "--guide",
+                "stress",
+                "--edge",
+                "2",
+            ],
+            "needs a scene with equilibrium",
+        ),
+        (
+            vec![
+                "remesh",
+                "assets/scenes/dome.toml",
+                "--guide",
+                "stress",
+                "--edge",
+                "2",
+            ],
+            "`equilibrium`",
+        ),
+        (
+            vec![
+                "remesh",
+                "assets/meshes/dome_20x20.obj",
+                "--guide",
+                "nope.json",
+                "--edge",
+                "2",
+            ],
+            "nope.json",
+        ),
+        (vec!["remesh", "no/such.obj", "--edge", "2"], "no/such.obj"),
+    ] {
+        let out = nervi(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(
+            err.starts_with("nervi: error: ") && err.contains(needle),
+            "{args:?}: {err}"
+        );
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    }
+}
+
+#[test]
+fn bench_remesh_prints_one_json_object() {
+    let out = nervi(&["bench", "remesh", "--grid", "30", "--edge", "1.0"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // The 12 m × 8 m roof: 30 × 20 cells, two triangles each.
+    assert_eq!(v["input_triangles"].as_u64(), Some(2 * 30 * 20));
+    assert!(v["total_seconds"].as_f64().unwrap() > 0.0);
+    assert!(v["quad_fraction"].as_f64().unwrap() > 0.9, "{v}");
+}
