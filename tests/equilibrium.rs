@@ -5,47 +5,11 @@
 //! The bundled meshes are generated here (deterministic noise); `NERVI_WRITE_MESHES=1 cargo
 //! test --release --test equilibrium` rewrites them after a change of the generators.
 
+mod common;
+use common::*;
 use nervi_core::mesh::primitives::{add_noise, lift, quad_grid, translational_dome_height};
 use nervi_core::mesh::{MeshData, format_obj};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn nervi(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_nervi"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run nervi")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("nervi-eq-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
-
-fn assert_success(out: &Output) {
-    assert!(
-        out.status.success(),
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-/// The failure is one line on stderr, no panic, exit status 1.
-fn assert_one_line_error(out: &Output, needle: &str) {
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "stderr: {err}");
-    assert!(err.starts_with("nervi: error: "), "{err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
-    assert!(err.contains(needle), "expected `{needle}` in: {err}");
-    assert!(!err.contains("panicked"), "{err}");
-}
 
 // ---------------------------------------------------------------------------------------------
 // Bundled meshes

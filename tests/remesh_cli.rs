@@ -1,21 +1,9 @@
 //! End-to-end tests of `nervi remesh` and `nervi bench remesh`.
 
+mod common;
+use common::*;
 use std::path::PathBuf;
-use std::process::{Command, Output};
-
-fn nervi(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_nervi"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run nervi")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("nervi-remesh-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
-}
+use std::process::Output;
 
 fn json_of(out: &Output, path: &PathBuf) -> serde_json::Value {
     assert!(
