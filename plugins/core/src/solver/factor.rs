@@ -132,7 +132,8 @@ pub(crate) struct CgLimits {
 
 /// Solves N y = b by conjugate gradients preconditioned with `factor` (of an earlier N),
 /// starting from `y`. Returns the iterations used, or `None` if the relative residual did not
-/// fall below the tolerance within the limit (then `y` holds the last iterate).
+/// fall below the tolerance within the limit, or visibly will not (then `y` holds the last
+/// iterate).
 pub(crate) fn pcg(
     (pattern, matrix): (&NormalPattern, &[f64]),
     factor: &mut Factor,
@@ -171,8 +172,17 @@ pub(crate) fn pcg(
         for (r, q) in s.r.iter_mut().zip(&s.q) {
             *r -= alpha * q;
         }
-        if dot(&s.r, &s.r).sqrt() <= tol * b_norm {
+        let rel = dot(&s.r, &s.r).sqrt() / b_norm;
+        if rel <= tol {
             return Some(it);
+        }
+        // Give up early when the observed rate cannot reach `tol` within the budget: a failed
+        // attempt then costs two iterations, not the whole budget.
+        if it >= 2 && it < max_iter {
+            let rate = rel.powf(1.0 / it as f64);
+            if rate >= 1.0 || (tol.ln() / rate.ln()) > max_iter as f64 {
+                return None;
+            }
         }
         s.z.copy_from_slice(&s.r);
         factor.solve_in_place(&mut s.z);
