@@ -47,7 +47,9 @@ pub struct RemeshArgs {
 
 pub fn run(args: RemeshArgs) -> Result<(), String> {
     let is_scene = args.input.extension().and_then(|e| e.to_str()) == Some("toml");
-    let (data, guide) = match (is_scene, args.guide.as_str()) {
+    // Supported input vertices: the scene's supports, or (bare OBJ, as in `nervi solve`)
+    // the whole boundary.
+    let (data, guide, supports) = match (is_scene, args.guide.as_str()) {
         (true, "stress") => stress_guide(&args.input)?,
         (true, _) => {
             return Err(format!(
@@ -60,18 +62,26 @@ pub fn run(args: RemeshArgs) -> Result<(), String> {
             let data =
                 read_obj(&args.input).map_err(|e| format!("{}: {e}", args.input.display()))?;
             let guide = parse_guide(&args.guide, &data)?;
-            (data, guide)
+            let supports = (0..data.positions.len())
+                .map(|v| data.mesh.is_boundary_vertex(v))
+                .collect();
+            (data, guide, supports)
         }
     };
     let mut settings = RemeshSettings::new(args.edge);
     settings.pure_quad = args.pure_quad;
-    let result = remesh(&data, &guide, &[], &settings).map_err(|e| e.to_string())?;
+    let result = remesh(&data, &guide, &supports, &settings).map_err(|e| e.to_string())?;
     print!("{}", metrics_table(&result.metrics));
     if let Some(path) = &args.out {
         write_obj(path, &result.data.mesh, &result.data.positions).map_err(|e| e.to_string())?;
     }
     if let Some(path) = &args.json {
-        let v = metrics_json(&result.metrics);
+        let mut v = metrics_json(&result.metrics);
+        // Supports carried over: output vertices on supported parts of the input boundary.
+        let supported: Vec<usize> = (0..result.supported.len())
+            .filter(|&v| result.supported[v])
+            .collect();
+        v["supported_vertices"] = json!(supported);
         std::fs::write(path, format!("{v:#}\n"))
             .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
     }
@@ -115,7 +125,7 @@ fn parse_guide(guide: &str, data: &MeshData) -> Result<Guide, String> {
 /// Solves the scene (which must have `equilibrium`) and returns its solved mesh with the
 /// principal directions of the projected stress estimate (thesis eq. 4.4) lifted from plan to
 /// the tangent planes, weighted by the anisotropy |σ₁ − σ₂|.
-fn stress_guide(path: &Path) -> Result<(MeshData, Guide), String> {
+fn stress_guide(path: &Path) -> Result<(MeshData, Guide, Vec<bool>), String> {
     let scene = crate::scene::Scene::load(path).map_err(|e| e.to_string())?;
     if !scene.constraints.iter().any(|(c, _)| c == "equilibrium") {
         return Err(format!(
@@ -160,12 +170,16 @@ fn stress_guide(path: &Path) -> Result<(MeshData, Guide), String> {
             0.0
         });
     }
+    let supports = (0..data.positions.len())
+        .map(|v| scene.supports.is_supported(v))
+        .collect();
     Ok((
         data,
         Guide::VertexField {
             directions,
             weights,
         },
+        supports,
     ))
 }
 

@@ -40,6 +40,12 @@ fn scene_remeshed_along_principal_stress() {
     assert!(v["min_corner_angle_deg"].as_f64().unwrap() >= 25.0, "{v}");
     assert!(v["hausdorff_relative"].as_f64().unwrap() <= 0.005, "{v}");
     assert_eq!(v["flipped_faces"].as_u64(), Some(0));
+    // The scene's boundary is supported all round (gliding edges, fixed corners): every output
+    // boundary vertex is supported, and
+    // nothing inside is (a 12×12-cell grid at edge 2 over 24 m has 48 boundary vertices).
+    let supported = v["supported_vertices"].as_array().unwrap();
+    let boundary = 4 * (v["faces"].as_f64().unwrap().sqrt() as usize);
+    assert_eq!(supported.len(), boundary, "{v}");
     // The written mesh is a valid OBJ with that many faces.
     let text = std::fs::read_to_string(&obj).unwrap();
     let faces = text.lines().filter(|l| l.starts_with("f ")).count() as u64;
