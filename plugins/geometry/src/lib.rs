@@ -3,7 +3,8 @@
 //! circular faces and conical vertices. Each is one component type implementing
 //! [`nervi_core::solver::Constraint`], registered by [`NerviGeometryPlugin`].
 
-pub mod bvh;
+/// The closest-point tree lives in the core (shared with remeshing).
+pub use nervi_core::mesh::bvh;
 pub mod circular;
 pub mod closeness;
 pub mod conical;

@@ -149,7 +149,7 @@ pub fn hausdorff(out: &MeshData, input: &MeshData, input_tree: &TriangleTree) ->
         s.extend((0..m.n_faces()).map(|f| m.face_centroid(p, f)));
         s
     };
-    let out_tree = TriangleTree::new(triangles(&out.mesh, &out.positions));
+    let out_tree = TriangleTree::from_soup(triangles(&out.mesh, &out.positions));
     let one = |pts: Vec<DVec3>, tree: &TriangleTree| {
         pts.iter()
             .filter_map(|&q| tree.closest(q))

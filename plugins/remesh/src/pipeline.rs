@@ -108,7 +108,7 @@ pub fn remesh(
     let o = solve_positions(wm, wp, &frames, h, s.sweeps);
     let max_degree = s.max_degree.max(4);
     let mut ex = extract(wm, &frames, &o, h, max_degree)?;
-    let tree = TriangleTree::new(triangles(wm, wp));
+    let tree = TriangleTree::from_soup(triangles(wm, wp));
     let surface = Surface::new(&w, &tree);
     for v in 0..ex.positions.len() {
         ex.positions[v] = surface.project(&ex, v);
@@ -220,7 +220,7 @@ impl<'a> Surface<'a> {
             .collect();
         // Degenerate triangles (a, b, b) make the segment tree reuse the triangle tree.
         let boundary_tree =
-            TriangleTree::new(boundary.iter().map(|&[a, b]| [p[a], p[b], p[b]]).collect());
+            TriangleTree::from_soup(boundary.iter().map(|&[a, b]| [p[a], p[b], p[b]]).collect());
         Self {
             w,
             tree,

@@ -5,6 +5,7 @@
 //! solver can move vertices without touching (or re-validating) the connectivity.
 
 mod build;
+pub mod bvh;
 pub mod closest;
 mod geometry;
 pub mod obj;

@@ -1,12 +1,13 @@
-//! Axis-aligned bounding-box tree over the triangles of a reference surface, for exact
-//! closest-point queries (used by `Closeness` every step, so it is built once and cached).
+//! Axis-aligned bounding-box tree over triangles, for exact closest-point queries: the
+//! reference surface of `Closeness` (built once and cached) and the reprojection and Hausdorff
+//! measures of the remesher (a soup that may hold degenerate "segment" triangles).
 //!
 //! Built top-down by median splits on the longest axis of the triangle centroids (O(n log n)),
 //! leaves of at most [`LEAF_SIZE`] triangles; queries descend nearest box first and prune boxes
 //! farther than the best triangle found so far.
 
-pub use nervi_core::mesh::closest::closest_on_triangle;
-use nervi_core::mesh::{DVec3, MeshData, PolyMesh};
+pub use super::closest::closest_on_triangle;
+use super::{DVec3, MeshData, PolyMesh};
 
 /// Most triangles in a leaf.
 pub const LEAF_SIZE: usize = 4;
@@ -77,7 +78,7 @@ impl TriangleBvh {
     /// Triangles with an index out of range, a non-finite corner or (almost) zero area are left
     /// out: they have no normal, and their edges belong to neighbouring triangles anyway.
     pub fn new(positions: &[DVec3], triangles: Vec<[usize; 3]>) -> Self {
-        let mut tris: Vec<Tri> = triangles
+        let tris: Vec<Tri> = triangles
             .iter()
             .enumerate()
             .filter_map(|(id, t)| {
@@ -99,6 +100,29 @@ impl TriangleBvh {
                 })
             })
             .collect();
+        Self::from_tris(tris)
+    }
+
+    /// A tree over a triangle soup, keeping degenerate triangles (a segment `[a, b, b]` is
+    /// a valid entry: its closest points are those of the segment); their normal is zero.
+    /// Non-finite triangles are left out. `triangle` in answers is the index in `tris`.
+    pub fn from_soup(tris: Vec<[DVec3; 3]>) -> Self {
+        let tris = tris
+            .into_iter()
+            .enumerate()
+            .filter(|(_, t)| t.iter().all(|p| p.is_finite()))
+            .map(|(id, [a, b, c])| Tri {
+                a,
+                b,
+                c,
+                normal: (b - a).cross(c - a).normalize_or_zero(),
+                id,
+            })
+            .collect();
+        Self::from_tris(tris)
+    }
+
+    fn from_tris(mut tris: Vec<Tri>) -> Self {
         let mut nodes = Vec::with_capacity(2 * tris.len().div_ceil(LEAF_SIZE));
         if !tris.is_empty() {
             nodes.push(Node {
@@ -127,6 +151,11 @@ impl TriangleBvh {
 
     pub fn is_empty(&self) -> bool {
         self.tris.is_empty()
+    }
+
+    /// [`closest_point`](Self::closest_point), or `None` for an empty tree.
+    pub fn closest(&self, q: DVec3) -> Option<ClosestPoint> {
+        (!self.is_empty()).then(|| self.closest_point(q))
     }
 
     /// The point of the surface nearest to `q`. An empty tree gives `distance = ∞`,
@@ -239,7 +268,7 @@ fn build(nodes: &mut Vec<Node>, tris: &mut [Tri], offset: usize, node: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nervi_core::mesh::primitives::{Noise, noisy_quad_dome, quad_grid};
+    use crate::mesh::primitives::{Noise, noisy_quad_dome, quad_grid};
 
     fn brute_force(p: &[DVec3], tris: &[[usize; 3]], q: DVec3) -> f64 {
         tris.iter()
@@ -351,5 +380,44 @@ mod tests {
         let empty = TriangleBvh::new(&p, vec![]);
         assert!(empty.is_empty());
         assert_eq!(empty.closest_point(DVec3::ONE).distance, f64::INFINITY);
+    }
+
+    #[test]
+    fn soup_keeps_segments_and_matches_brute_force() {
+        use crate::mesh::closest::closest_on_segment;
+        // A polyline stored as degenerate triangles [a, b, b].
+        let pts: Vec<DVec3> = (0..40)
+            .map(|i| {
+                let t = i as f64 * 0.2;
+                DVec3::new(t.cos() * (1.0 + t), t.sin() * (1.0 + t), 0.1 * t)
+            })
+            .collect();
+        let segs: Vec<[DVec3; 3]> = pts.windows(2).map(|w| [w[0], w[1], w[1]]).collect();
+        let tree = TriangleBvh::from_soup(segs.clone());
+        assert_eq!(tree.len(), segs.len());
+        let mut noise = Noise::new(9);
+        for _ in 0..200 {
+            let q = DVec3::new(
+                noise.uniform(-8.0, 8.0),
+                noise.uniform(-8.0, 8.0),
+                noise.uniform(-1.0, 2.0),
+            );
+            let brute = segs
+                .iter()
+                .map(|s| closest_on_segment(q, s[0], s[1]).distance(q))
+                .fold(f64::INFINITY, f64::min);
+            let c = tree.closest(q).unwrap();
+            assert!(
+                (c.distance - brute).abs() < 1e-12,
+                "{} vs {brute}",
+                c.distance
+            );
+            assert_eq!(c.normal, DVec3::ZERO);
+        }
+        assert!(
+            TriangleBvh::from_soup(Vec::new())
+                .closest(DVec3::ZERO)
+                .is_none()
+        );
     }
 }
