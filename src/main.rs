@@ -71,6 +71,9 @@ enum Command {
         /// Target edge length (model units).
         #[arg(long)]
         edge: f64,
+        /// Radius of the curvature estimate (default: the edge length); larger smooths noise.
+        #[arg(long)]
+        radius: Option<f64>,
         /// Only quads (default: quad-dominant).
         #[arg(long)]
         pure_quad: bool,
@@ -189,6 +192,7 @@ fn run(cli: Cli) -> Result<(), String> {
             input,
             guide,
             edge,
+            radius,
             pure_quad,
             out,
             json,
@@ -196,6 +200,7 @@ fn run(cli: Cli) -> Result<(), String> {
             input,
             guide,
             edge,
+            radius,
             pure_quad,
             out,
             json,

@@ -40,6 +40,8 @@ pub struct RemeshArgs {
     pub input: PathBuf,
     pub guide: String,
     pub edge: f64,
+    /// Radius of the curvature estimate (default: the edge length); larger smooths noise.
+    pub radius: Option<f64>,
     pub pure_quad: bool,
     pub out: Option<PathBuf>,
     pub json: Option<PathBuf>,
@@ -61,7 +63,7 @@ pub fn run(args: RemeshArgs) -> Result<(), String> {
         (false, _) => {
             let data =
                 read_obj(&args.input).map_err(|e| format!("{}: {e}", args.input.display()))?;
-            let guide = parse_guide(&args.guide, &data)?;
+            let guide = parse_guide(&args.guide, args.radius, &data)?;
             let supports = (0..data.positions.len())
                 .map(|v| data.mesh.is_boundary_vertex(v))
                 .collect();
@@ -110,9 +112,14 @@ pub fn bench(n: usize, edge: f64) -> Result<Value, String> {
     Ok(v)
 }
 
-fn parse_guide(guide: &str, data: &MeshData) -> Result<Guide, String> {
+fn parse_guide(guide: &str, radius: Option<f64>, data: &MeshData) -> Result<Guide, String> {
+    if let Some(r) = radius
+        && !(r.is_finite() && r > 0.0)
+    {
+        return Err(format!("--radius {r} must be a positive length"));
+    }
     match guide {
-        "curvature" => Ok(Guide::Curvature { radius: None }),
+        "curvature" => Ok(Guide::Curvature { radius }),
         "stress" => Err(
             "--guide stress needs a scene with equilibrium (SCENE.toml), not a bare mesh: \
              the stress directions come from solving its force densities"

@@ -89,6 +89,16 @@ fn bad_remesh_requests_are_one_line_errors() {
             "nope.json",
         ),
         (vec!["remesh", "no/such.obj", "--edge", "2"], "no/such.obj"),
+        (
+            vec![
+                "remesh",
+                "assets/meshes/dome_20x20.obj",
+                "--edge",
+                "2",
+                "--radius=0",
+            ],
+            "--radius 0 must be a positive length",
+        ),
     ] {
         let out = nervi(&args);
         let err = String::from_utf8_lossy(&out.stderr);
