@@ -104,22 +104,13 @@ pub(crate) fn least_squares(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nervi_core::mesh::MeshData;
 
     /// A free vertex above the origin on four bars to fixed corners: statically
     /// indeterminate once (4 bars, 3 equations); symmetry gives w = P/(4h), the minimum norm.
     #[test]
     fn pyramid_apex_gets_the_symmetric_minimum_norm_answer() {
         let (a, h, load) = (3.0, 2.0, 10.0);
-        let p = vec![
-            DVec3::new(-a, -a, 0.0),
-            DVec3::new(a, -a, 0.0),
-            DVec3::new(a, a, 0.0),
-            DVec3::new(-a, a, 0.0),
-            DVec3::new(0.0, 0.0, h),
-        ];
-        let faces: Vec<Vec<usize>> = (0..4).map(|k| vec![4, k, (k + 1) % 4]).collect();
-        let m = MeshData::new(p, &faces).unwrap();
+        let m = crate::testutil::pyramid(a, h);
         let free = [false, false, false, false, true];
         let loads = [1.0, 1.0, 1.0, 1.0, load];
         let w = least_squares(&m.mesh, &m.positions, &free, &loads, load, 1.0);
