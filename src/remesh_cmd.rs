@@ -73,7 +73,7 @@ pub fn run(args: RemeshArgs) -> Result<(), String> {
     let mut settings = RemeshSettings::new(args.edge);
     settings.pure_quad = args.pure_quad;
     let result = remesh(&data, &guide, &supports, &settings).map_err(|e| e.to_string())?;
-    print!("{}", metrics_table(&result.metrics));
+    print!("{}", result.metrics);
     if let Some(path) = &args.out {
         write_obj(path, &result.data.mesh, &result.data.positions).map_err(|e| e.to_string())?;
     }
@@ -279,28 +279,4 @@ pub fn metrics_json(m: &RemeshMetrics) -> Value {
         "flipped_faces": m.flipped_faces,
         "seconds": m.seconds,
     })
-}
-
-fn metrics_table(m: &RemeshMetrics) -> String {
-    format!(
-        "vertices {}\nfaces {}\nquad fraction {:.2} %\nsingular vertices {}\nfield cones {}\n\
-         alignment mean / p95 / max {:.2} / {:.2} / {:.2} ° ({} edges)\n\
-         edge length mean {:.4}, cv {:.3}\nmin corner angle {:.1} °\n\
-         Hausdorff {:.3} % of the diagonal\nflipped faces {}\ntime {:.2} s\n",
-        m.vertices,
-        m.faces,
-        100.0 * m.quad_fraction,
-        m.singular_vertices,
-        m.field_cones,
-        m.alignment_mean_deg,
-        m.alignment_p95_deg,
-        m.alignment_max_deg,
-        m.alignment_edges,
-        m.edge_length_mean,
-        m.edge_length_cv,
-        m.min_corner_angle_deg,
-        100.0 * m.hausdorff_relative,
-        m.flipped_faces,
-        m.seconds
-    )
 }

@@ -40,6 +40,35 @@ pub struct RemeshMetrics {
     pub seconds: f64,
 }
 
+/// The metrics as a plain table, one per line (printed by `nervi remesh` and the tests).
+impl std::fmt::Display for RemeshMetrics {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let m = self;
+        write!(
+            f,
+            "vertices {}\nfaces {}\nquad fraction {:.2} %\nsingular vertices {}\nfield cones {}\n\
+             alignment mean / p95 / max {:.2} / {:.2} / {:.2} ° ({} edges)\n\
+             edge length mean {:.4}, cv {:.3}\nmin corner angle {:.1} °\n\
+             Hausdorff {:.3} % of the diagonal\nflipped faces {}\ntime {:.2} s\n",
+            m.vertices,
+            m.faces,
+            100.0 * m.quad_fraction,
+            m.singular_vertices,
+            m.field_cones,
+            m.alignment_mean_deg,
+            m.alignment_p95_deg,
+            m.alignment_max_deg,
+            m.alignment_edges,
+            m.edge_length_mean,
+            m.edge_length_cv,
+            m.min_corner_angle_deg,
+            100.0 * m.hausdorff_relative,
+            m.flipped_faces,
+            m.seconds
+        )
+    }
+}
+
 /// Per working-mesh face data the alignment is measured against.
 pub struct AlignmentReference<'a> {
     pub tree: &'a TriangleTree,

@@ -15,26 +15,7 @@ use nervi_remesh::{Guide, RemeshError, RemeshMetrics, RemeshOutput, RemeshSettin
 const CURVATURE: Guide = Guide::Curvature { radius: None };
 
 fn print(name: &str, m: &RemeshMetrics) {
-    println!(
-        "{name}: V {} F {} quads {:.4} singular {} cones {} align mean/p95/max {:.2}/{:.2}/{:.2}° \
-         over {} edges, edge mean {:.3} cv {:.3}, min angle {:.1}°, hausdorff {:.4}%, \
-         flipped {}, {:.2} s",
-        m.vertices,
-        m.faces,
-        m.quad_fraction,
-        m.singular_vertices,
-        m.field_cones,
-        m.alignment_mean_deg,
-        m.alignment_p95_deg,
-        m.alignment_max_deg,
-        m.alignment_edges,
-        m.edge_length_mean,
-        m.edge_length_cv,
-        m.min_corner_angle_deg,
-        100.0 * m.hausdorff_relative,
-        m.flipped_faces,
-        m.seconds
-    );
+    println!("{name}:\n{m}");
 }
 
 /// The issue's targets for quad-dominant output where the guide is well defined.
