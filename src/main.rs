@@ -62,28 +62,7 @@ enum Command {
     /// Open the interactive form-finding playground.
     View(view_cmd::ViewArgs),
     /// Remesh a surface into quads along principal curvature (or a given) field.
-    Remesh {
-        /// Input surface (.obj), triangles or polygons, manifold.
-        input: PathBuf,
-        /// curvature, stress, or a FIELD.json with per-vertex or per-face directions.
-        #[arg(long, default_value = "curvature")]
-        guide: String,
-        /// Target edge length (model units).
-        #[arg(long)]
-        edge: f64,
-        /// Radius of the curvature estimate (default: the edge length); larger smooths noise.
-        #[arg(long)]
-        radius: Option<f64>,
-        /// Only quads (default: quad-dominant).
-        #[arg(long)]
-        pure_quad: bool,
-        /// Write the quad mesh (OBJ).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Write the metrics as JSON.
-        #[arg(long)]
-        json: Option<PathBuf>,
-    },
+    Remesh(nervi::remesh_cmd::RemeshArgs),
     /// Benchmarks; each prints JSON lines.
     Bench {
         #[command(subcommand)]
@@ -188,23 +167,7 @@ fn run(cli: Cli) -> Result<(), String> {
             Ok(())
         }
         Command::View(args) => view_cmd::run(args),
-        Command::Remesh {
-            input,
-            guide,
-            edge,
-            radius,
-            pure_quad,
-            out,
-            json,
-        } => nervi::remesh_cmd::run(nervi::remesh_cmd::RemeshArgs {
-            input,
-            guide,
-            edge,
-            radius,
-            pure_quad,
-            out,
-            json,
-        }),
+        Command::Remesh(args) => nervi::remesh_cmd::run(args),
     }
 }
 

@@ -1,31 +1,5 @@
-//! `nervi remesh`: principal-direction quad remeshing of an OBJ surface.
-//!
-//! Intended clap wiring (in `main.rs`'s `Command` enum):
-//!
-//! ```text
-//! /// Remesh a surface into quads along principal curvature (or a given) field.
-//! Remesh {
-//!     /// Input surface (.obj), triangles or polygons, manifold.
-//!     input: PathBuf,
-//!     /// curvature, stress, or a FIELD.json with per-vertex or per-face directions.
-//!     #[arg(long, default_value = "curvature")]
-//!     guide: String,
-//!     /// Target edge length (model units).
-//!     #[arg(long)]
-//!     edge: f64,
-//!     /// Only quads (default: quad-dominant).
-//!     #[arg(long)]
-//!     pure_quad: bool,
-//!     /// Write the quad mesh (OBJ).
-//!     #[arg(long)]
-//!     out: Option<PathBuf>,
-//!     /// Write the metrics as JSON.
-//!     #[arg(long)]
-//!     json: Option<PathBuf>,
-//! },
-//! ```
-//! and `Command::Remesh { input, guide, edge, pure_quad, out, json } =>
-//! nervi::remesh_cmd::run(RemeshArgs { input, guide, edge, pure_quad, out, json })`.
+//! `nervi remesh`: principal-direction quad remeshing of an OBJ surface (or of a solved scene
+//! along its principal stress directions).
 //!
 //! FIELD.json: `{"vertex_directions": [[x, y, z], …], "vertex_weights": [w, …]}` (one per
 //! input vertex) or the same with `face_` (one per input face); weights are optional (1).
@@ -36,14 +10,28 @@ use nervi_remesh::{Guide, RemeshMetrics, RemeshSettings, remesh};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 
+#[derive(clap::Args)]
 pub struct RemeshArgs {
+    /// Input surface (.obj, triangles or polygons, manifold), or a scene (.toml) with
+    /// equilibrium for --guide stress.
     pub input: PathBuf,
+    /// curvature, stress, or a FIELD.json with per-vertex or per-face directions.
+    #[arg(long, default_value = "curvature")]
     pub guide: String,
+    /// Target edge length (model units).
+    #[arg(long)]
     pub edge: f64,
     /// Radius of the curvature estimate (default: the edge length); larger smooths noise.
+    #[arg(long)]
     pub radius: Option<f64>,
+    /// Only quads (default: quad-dominant).
+    #[arg(long)]
     pub pure_quad: bool,
+    /// Write the quad mesh (OBJ).
+    #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write the metrics as JSON.
+    #[arg(long)]
     pub json: Option<PathBuf>,
 }
 
