@@ -201,9 +201,7 @@ impl Scene {
                     ),
                 )
             })?;
-            for v in data.mesh.boundary_vertices() {
-                supports.0[v] = kind;
-            }
+            supports = Supports::boundary(&data.mesh, kind);
         }
         for (list, kind) in [
             (&spec.supports.fixed, Support::Fixed),
@@ -309,10 +307,7 @@ impl Scene {
         for (c, w) in &constraints {
             check_constraint(c, *w)?;
         }
-        let mut supports = Supports::free(data.positions.len());
-        for v in data.mesh.boundary_vertices() {
-            supports.0[v] = Support::Fixed;
-        }
+        let supports = Supports::boundary(&data.mesh, Support::Fixed);
         let mut loads = Loads::default();
         if constraints.iter().any(|(c, _)| c == "equilibrium") {
             (loads.self_weight_kn_per_m, loads.area_kn_per_m2) = DEFAULT_LOADS;

@@ -14,11 +14,7 @@ fn dome_scene_is_planarized_and_reported() {
         "--json",
         js.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     let table = String::from_utf8_lossy(&out.stdout);
     assert!(table.contains("max planarity error"), "{table}");
     let v = json(&js);
@@ -44,11 +40,7 @@ fn dome_scene_is_planarized_and_reported() {
         "--json",
         js.to_str().unwrap(),
     ]);
-    assert!(
-        again.status.success(),
-        "{}",
-        String::from_utf8_lossy(&again.stderr)
-    );
+    assert_success(&again);
     assert!(json(&js)["planarity_max_pct"].as_f64().unwrap() < 0.1);
 }
 
@@ -61,11 +53,7 @@ fn hypar_scene_glides_and_keeps_corners() {
         "--json",
         js.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     let v = json(&js);
     assert!(v["planarity_max_pct"].as_f64().unwrap() < 0.5, "{v}");
     assert!(v["fixed_max_mm"].as_f64().unwrap() < 1.0, "{v}");
@@ -87,11 +75,7 @@ fn obj_input_with_constraint_list_and_weights() {
         "--json",
         js.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     let v = json(&js);
     assert!(v["planarity_max_pct"].as_f64().unwrap() < 0.1, "{v}");
     assert!(v["iterations"].as_u64().unwrap() <= 15);
@@ -160,11 +144,7 @@ fn bad_input_gives_one_line_errors() {
 #[test]
 fn bench_prints_json_lines_with_timings() {
     let out = nervi(&["bench", "gp", "--grid", "10", "--iterations", "3"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())

@@ -6,11 +6,7 @@ use std::path::PathBuf;
 use std::process::Output;
 
 fn json_of(out: &Output, path: &PathBuf) -> serde_json::Value {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(out);
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
@@ -114,11 +110,7 @@ fn bad_remesh_requests_are_one_line_errors() {
 #[test]
 fn bench_remesh_prints_one_json_object() {
     let out = nervi(&["bench", "remesh", "--grid", "30", "--edge", "1.0"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     // The 12 m × 8 m roof: 30 × 20 cells, two triangles each.
     assert_eq!(v["input_triangles"].as_u64(), Some(2 * 30 * 20));

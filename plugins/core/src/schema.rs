@@ -28,6 +28,15 @@ impl Supports {
         Self(vec![Support::Free; n_vertices])
     }
 
+    /// Every boundary vertex of `mesh` held as `kind`, the rest free.
+    pub fn boundary(mesh: &crate::mesh::PolyMesh, kind: Support) -> Self {
+        let mut s = Self::free(mesh.n_vertices());
+        for v in mesh.boundary_vertices() {
+            s.0[v] = kind;
+        }
+        s
+    }
+
     pub fn is_supported(&self, v: usize) -> bool {
         self.0[v] != Support::Free
     }
@@ -95,5 +104,19 @@ impl Metrics {
             unit: unit.to_string(),
             source,
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::primitives::quad_grid;
+
+    #[test]
+    fn boundary_supports_hold_exactly_the_boundary() {
+        let g = quad_grid(3, 2, 3.0, 2.0); // 4 × 3 vertices, only vertices 5 and 6 inside
+        let s = Supports::boundary(&g.mesh, Support::Fixed);
+        assert_eq!(s.count(|k| k == Support::Fixed), 10);
+        assert!(!s.is_supported(5) && !s.is_supported(6) && s.is_supported(4));
     }
 }

@@ -52,11 +52,3 @@ pub fn pyramid(a: f64, h: f64) -> MeshData {
     let faces: Vec<Vec<usize>> = (0..4).map(|k| vec![4, k, (k + 1) % 4]).collect();
     MeshData::new(p, &faces).unwrap()
 }
-
-pub fn boundary(data: &MeshData, kind: Support) -> Supports {
-    let mut s = Supports::free(data.positions.len());
-    for v in data.mesh.boundary_vertices() {
-        s.0[v] = kind;
-    }
-    s
-}

@@ -67,10 +67,7 @@ fn run() -> (f64, f64) {
     let mut app = App::new();
     app.add_plugins((NerviCorePlugin, NerviGeometryPlugin))
         .add_constraint::<EdgeLength>();
-    let mut supports = Supports::free(data.positions.len());
-    for v in data.mesh.boundary_vertices() {
-        supports.0[v] = Support::Fixed;
-    }
+    let supports = Supports::boundary(&data.mesh, Support::Fixed);
     let e = spawn_design(app.world_mut(), "example", data);
     app.world_mut().entity_mut(e).insert((
         supports,

@@ -269,10 +269,7 @@ pub(crate) mod tests {
         let mesh = data.mesh.clone();
         let amp = relative_noise * mesh.mean_edge_length(&data.positions);
         add_noise(&mut data.positions, amp, 9, |v| mesh.is_boundary_vertex(v));
-        let mut supports = Supports::free(mesh.n_vertices());
-        for v in mesh.boundary_vertices() {
-            supports.0[v] = Support::Fixed;
-        }
+        let supports = Supports::boundary(&mesh, Support::Fixed);
         (data, supports)
     }
 
@@ -327,10 +324,7 @@ pub(crate) mod tests {
     fn noisy_dome_with_fixed_boundary_becomes_circular() {
         let data = noisy_quad_dome(10, 20.0, 5);
         let rise = data.positions[60].z;
-        let mut supports = Supports::free(data.positions.len());
-        for v in data.mesh.boundary_vertices() {
-            supports.0[v] = Support::Fixed;
-        }
+        let supports = Supports::boundary(&data.mesh, Support::Fixed);
         let (mut app, e) = app_with_design(data);
         app.world_mut().entity_mut(e).insert((
             supports,

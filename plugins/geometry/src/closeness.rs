@@ -332,10 +332,7 @@ mod tests {
     /// the app, the entity and the input positions.
     fn planarize(data: MeshData, closeness: f64) -> (bevy_app::App, Entity, Vec<DVec3>) {
         let before = data.positions.clone();
-        let mut supports = Supports::free(before.len());
-        for v in data.mesh.boundary_vertices() {
-            supports.0[v] = Support::Fixed;
-        }
+        let supports = Supports::boundary(&data.mesh, Support::Fixed);
         let reference = Reference(data.clone());
         let (mut app, e) = app_with_design(data);
         app.world_mut().entity_mut(e).insert((

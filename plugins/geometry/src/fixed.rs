@@ -135,11 +135,7 @@ mod tests {
     fn dragged_vertex_reaches_target_while_supports_hold() {
         // Flat 6×6 grid, boundary fixed, centre vertex dragged 1 m up, fairness spreads it.
         let g = quad_grid(6, 6, 6.0, 6.0);
-        let n = g.positions.len();
-        let mut s = Supports::free(n);
-        for v in g.mesh.boundary_vertices() {
-            s.0[v] = Support::Fixed;
-        }
+        let s = Supports::boundary(&g.mesh, Support::Fixed);
         let centre = 3 + 3 * 7;
         let target = g.positions[centre] + DVec3::Z;
         let (mut app, e) = app_with_design(g);

@@ -209,11 +209,7 @@ mod tests {
     }
 
     fn gliding_boundary(data: &MeshData, z_fixed: bool) -> Supports {
-        let mut s = Supports::free(data.positions.len());
-        for v in data.mesh.boundary_vertices() {
-            s.0[v] = Support::Gliding { z_fixed };
-        }
-        s
+        Supports::boundary(&data.mesh, Support::Gliding { z_fixed })
     }
 
     fn metric(app: &bevy_app::App, e: Entity, key: &str) -> f64 {

@@ -193,10 +193,7 @@ mod tests {
     #[test]
     fn noisy_dome_planarity_converges_fast() {
         let data = noisy_quad_dome(24, 20.0, 11);
-        let mut supports = Supports::free(data.positions.len());
-        for v in data.mesh.boundary_vertices() {
-            supports.0[v] = Support::Fixed;
-        }
+        let supports = Supports::boundary(&data.mesh, Support::Fixed);
         let (initial_max, _) = planarity_stats(&data.mesh, &data.positions).unwrap();
         assert!(
             initial_max > 2.0,

@@ -292,10 +292,7 @@ fn principal_remesh_of_a_roof_planarizes() {
     s.boundary_band = None;
     let skew = remesh(&input, &diagonal, &[], &s).unwrap();
     let (skew_before, _) = planarity_stats(&skew.data.mesh, &skew.data.positions).unwrap();
-    let mut supports = Supports::free(r.data.positions.len());
-    for v in r.data.mesh.boundary_vertices() {
-        supports.0[v] = Support::Fixed;
-    }
+    let supports = Supports::boundary(&r.data.mesh, Support::Fixed);
     let mut app = App::new();
     app.add_plugins((NerviCorePlugin, NerviGeometryPlugin));
     let e = spawn_design(app.world_mut(), "roof", r.data.clone());

@@ -33,10 +33,7 @@ fn main() -> Result<(), String> {
     ));
     let world = app.world_mut();
     let e = spawn_design(world, "playground", data.clone());
-    let mut supports = Supports::free(data.positions.len());
-    for v in data.mesh.boundary_vertices() {
-        supports.0[v] = Support::Fixed;
-    }
+    let supports = Supports::boundary(&data.mesh, Support::Fixed);
     world.entity_mut(e).insert((
         supports,
         Loads {

@@ -33,7 +33,7 @@ fn perturbed_dome() -> MeshData {
 
 fn post_optimization(mode: EquilibriumMode) -> (bevy_app::App, bevy_ecs::entity::Entity) {
     let data = perturbed_dome();
-    let supports = boundary(&data, Support::Fixed);
+    let supports = Supports::boundary(&data.mesh, Support::Fixed);
     let (mut app, e) = app_with_design(data);
     app.world_mut().entity_mut(e).insert((
         supports,
@@ -124,7 +124,7 @@ fn compression_only_dome_ends_without_tension() {
 #[test]
 fn outputs_component_follows_the_solver_state() {
     let data = noisy_quad_dome(6, 12.0, 2);
-    let supports = boundary(&data, Support::Fixed);
+    let supports = Supports::boundary(&data.mesh, Support::Fixed);
     let (mut app, e) = app_with_design(data);
     app.world_mut()
         .entity_mut(e)
@@ -153,7 +153,7 @@ fn outputs_component_follows_the_solver_state() {
 fn inputs_that_cannot_mean_anything_are_refused() {
     let data = noisy_quad_dome(3, 10.0, 1);
     let (m, p) = (&data.mesh, &data.positions[..]);
-    let fixed = boundary(&data, Support::Fixed);
+    let fixed = Supports::boundary(&data.mesh, Support::Fixed);
     let ok = realistic();
     assert_eq!(
         check_inputs(m, p, None, Some(&ok)),

@@ -72,7 +72,7 @@ fn jacobians_match_finite_differences_in_every_mode() {
 #[test]
 fn only_point_loads_declare_no_auxiliary_loads() {
     let data = noisy_quad_dome(3, 10.0, 2);
-    let supports = boundary(&data, Support::Fixed);
+    let supports = Supports::boundary(&data.mesh, Support::Fixed);
     let (mut app, e) = app_with_design(data);
     app.world_mut().entity_mut(e).insert((
         supports,

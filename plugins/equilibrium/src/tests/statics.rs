@@ -89,7 +89,7 @@ fn lifted_grid_force_densities_and_stress_by_hand() {
     }
     let (mut app, e) = app_with_design(data.clone());
     app.world_mut().entity_mut(e).insert((
-        boundary(&data, Support::Fixed),
+        Supports::boundary(&data.mesh, Support::Fixed),
         Loads {
             self_weight_kn_per_m: sw,
             point_kn: inner.iter().map(|&v| (v, point)).collect(),
@@ -134,7 +134,7 @@ fn flat_grid_is_reported_infeasible_without_nans() {
     let data = quad_grid(4, 4, 8.0, 8.0);
     let (mut app, e) = app_with_design(data.clone());
     app.world_mut().entity_mut(e).insert((
-        boundary(&data, Support::Fixed),
+        Supports::boundary(&data.mesh, Support::Fixed),
         Loads {
             area_kn_per_m2: 1.5,
             ..Default::default()
