@@ -24,6 +24,10 @@ pub struct RemeshArgs {
     /// Radius of the curvature estimate (default: the edge length); larger smooths noise.
     #[arg(long)]
     pub radius: Option<f64>,
+    /// Width of the boundary-aligned band of the cross field, in edge lengths (0: only the
+    /// faces on the boundary).
+    #[arg(long, default_value_t = 1.0)]
+    pub band: f64,
     /// Only quads (default: quad-dominant).
     #[arg(long)]
     pub pure_quad: bool,
@@ -60,6 +64,7 @@ pub fn run(args: RemeshArgs) -> Result<(), String> {
     };
     let mut settings = RemeshSettings::new(args.edge);
     settings.pure_quad = args.pure_quad;
+    settings.boundary_band = Some(args.band);
     let result = remesh(&data, &guide, &supports, &settings).map_err(|e| e.to_string())?;
     print!("{}", result.metrics);
     if let Some(path) = &args.out {

@@ -128,17 +128,22 @@ pub fn extract(
     }
     prune_dangling(&mut adj);
     // Cycles up to twice the degree are small holes (lattice defects next to the boundary or
-    // a cone): keep them, split into quads (and one triangle when odd).
-    let faces = walk_faces(&positions, &normals, &adj, 2 * max_degree)
-        .into_iter()
-        .flat_map(|f| split_large(f, max_degree))
-        .collect();
+    // a cone): kept, to be split into quads by the cleanup.
+    let faces = walk_faces(&positions, &normals, &adj, 2 * max_degree);
     let faces = manifold_faces(n_out, faces);
-    compact(positions, normals, members, on_boundary, corner, faces)
+    compact(Extracted {
+        positions,
+        normals,
+        faces,
+        members,
+        on_boundary,
+        corner,
+    })
 }
 
-/// A face of more than `max_degree` sides as a fan of quads from its first vertex.
-fn split_large(face: Vec<usize>, max_degree: usize) -> Vec<Vec<usize>> {
+/// A face of more than `max_degree` sides as a fan of quads from its first vertex (the
+/// fallback where no good split exists).
+pub fn split_large(face: Vec<usize>, max_degree: usize) -> Vec<Vec<usize>> {
     if face.len() <= max_degree {
         return vec![face];
     }
@@ -328,14 +333,16 @@ fn non_manifold_fans(
     bad
 }
 
-fn compact(
-    positions: Vec<DVec3>,
-    normals: Vec<DVec3>,
-    members: Vec<Vec<usize>>,
-    on_boundary: Vec<bool>,
-    corner: Vec<bool>,
-    faces: Vec<Vec<usize>>,
-) -> Result<Extracted, RemeshError> {
+/// Drops vertices no face uses and renumbers the rest in order of first use.
+pub fn compact(ex: Extracted) -> Result<Extracted, RemeshError> {
+    let Extracted {
+        positions,
+        normals,
+        faces,
+        members,
+        on_boundary,
+        corner,
+    } = ex;
     if faces.is_empty() {
         return Err(RemeshError::Extraction(
             "no faces: the target edge length may be too large for this surface".into(),

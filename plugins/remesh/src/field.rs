@@ -366,7 +366,7 @@ pub fn boundary_band(mesh: &PolyMesh, p: &[DVec3], band: f64) -> Vec<(usize, usi
 
 /// f64 with a total order, for the heap.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Ordered(f64);
+pub struct Ordered(pub f64);
 impl Eq for Ordered {}
 impl PartialOrd for Ordered {
     fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {

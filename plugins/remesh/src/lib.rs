@@ -11,14 +11,17 @@
 //!    onto the input; optional pure-quad split;
 //! 6. [`metrics`]: [`RemeshMetrics`] against the guide and the input.
 
+pub mod cleanup;
 pub mod closest;
 pub mod extract;
 pub mod field;
+pub mod fill;
 pub mod guide;
 pub mod metrics;
 pub mod pipeline;
 pub mod position;
 pub mod prepare;
+pub mod surface;
 
 pub use field::{CrossField, FaceGuide, FieldSettings, design_cross_field};
 pub use guide::Guide;

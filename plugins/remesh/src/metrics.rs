@@ -2,7 +2,7 @@
 //! serialize.
 
 use crate::closest::TriangleTree;
-use crate::field::cross_angle;
+use crate::field::{angle_defect, cross_angle};
 use crate::guide::percentile;
 use glam::DVec3;
 use nervi_core::mesh::{MeshData, PolyMesh};
@@ -16,7 +16,9 @@ pub struct RemeshMetrics {
     pub faces: usize,
     /// Quads / faces.
     pub quad_fraction: f64,
-    /// Interior vertices of valence ≠ 4, boundary vertices of valence ≠ 3 (≠ 2 at corners).
+    /// Vertices whose valence differs from a regular quad grid's: 4 inside, 1 + (interior
+    /// angle in quarter turns) on the boundary (2 at a 90° corner, 3 on a straight boundary,
+    /// 4 at a 270° re-entrant corner).
     pub singular_vertices: usize,
     /// Cones of the designed cross field (interior vertices of the working mesh).
     pub field_cones: usize,
@@ -82,7 +84,6 @@ pub struct AlignmentReference<'a> {
 
 pub fn compute(
     out: &MeshData,
-    corner: &[bool],
     input: &MeshData,
     reference: &AlignmentReference,
     field_cones: usize,
@@ -90,16 +91,7 @@ pub fn compute(
     let (m, p) = (&out.mesh, &out.positions);
     let quads = (0..m.n_faces()).filter(|&f| m.face_degree(f) == 4).count();
     let singular = (0..m.n_vertices())
-        .filter(|&v| {
-            let val = m.valence(v);
-            if !m.is_boundary_vertex(v) {
-                val != 4
-            } else if corner.get(v).copied().unwrap_or(false) {
-                val != 2
-            } else {
-                val != 3
-            }
-        })
+        .filter(|&v| m.valence(v) != regular_valence(m, p, v))
         .count();
     let lengths: Vec<f64> = (0..m.n_edges()).map(|e| m.edge_length(p, e)).collect();
     let mean = lengths.iter().sum::<f64>() / lengths.len().max(1) as f64;
@@ -120,7 +112,7 @@ pub fn compute(
         }
     }
     let n_al = guide_angles.len();
-    let al_mean = guide_angles.iter().sum::<f64>() / n_al.max(1) as f64;
+    let al_mean = guide_angles.iter().fold(0.0, |s, a| s + a) / n_al.max(1) as f64;
     let al_max = guide_angles.iter().copied().fold(0.0, f64::max);
     let al_p95 = percentile(&mut guide_angles, 0.95);
     let mut min_angle = f64::INFINITY;
@@ -160,6 +152,16 @@ pub fn compute(
         flipped_faces: flipped,
         seconds: 0.0,
     }
+}
+
+/// Valence of `v` in a regular quad grid with the same boundary angle.
+fn regular_valence(m: &PolyMesh, p: &[DVec3], v: usize) -> usize {
+    if !m.is_boundary_vertex(v) {
+        return 4;
+    }
+    // Boundary angle defect = π − Σ corner angles.
+    let angle = std::f64::consts::PI - angle_defect(m, p, v);
+    1 + (angle / std::f64::consts::FRAC_PI_2).round().max(1.0) as usize
 }
 
 /// Fan triangles of every face, as point triples.

@@ -2,13 +2,16 @@
 //! reprojection → metrics.
 
 use crate::RemeshError;
+use crate::cleanup::quadrangulate;
 use crate::closest::{TriangleTree, closest_on_segment};
-use crate::extract::{Extracted, extract};
+use crate::extract::{Extracted, compact, extract, manifold_faces, split_large};
 use crate::field::{FieldSettings, boundary_band, design_cross_field, vertex_directions};
+use crate::fill::fill_gaps;
 use crate::guide::{Guide, face_guide};
 use crate::metrics::{AlignmentReference, RemeshMetrics, compute, triangles};
 use crate::position::{LatticeFrames, Pin, solve_positions};
 use crate::prepare::{Working, working_mesh};
+use crate::surface::Surface;
 use glam::DVec3;
 use nervi_core::mesh::{MeshData, PolyMesh};
 use std::time::Instant;
@@ -109,10 +112,23 @@ pub fn remesh(
     let max_degree = s.max_degree.max(4);
     let mut ex = extract(wm, &frames, &o, h, max_degree)?;
     let tree = TriangleTree::from_soup(triangles(wm, wp));
-    let surface = Surface::new(&w, &tree);
+    let corner_w: Vec<bool> = frames.pin.iter().map(|&p| p == Pin::Point).collect();
+    let surface = Surface::new(&w, &tree, &corner_w);
     for v in 0..ex.positions.len() {
         ex.positions[v] = surface.project(&ex, v);
     }
+    fill_gaps(&mut ex, &surface, h);
+    let faces = quadrangulate(
+        &ex.positions,
+        &ex.normals,
+        std::mem::take(&mut ex.faces),
+        max_degree,
+    )
+    .into_iter()
+    .flat_map(|f| split_large(f, max_degree))
+    .collect();
+    ex.faces = manifold_faces(ex.positions.len(), faces);
+    let mut ex = compact(ex)?;
     if s.pure_quad {
         ex = split_into_quads(ex, &surface);
     }
@@ -129,7 +145,7 @@ pub fn remesh(
         in_band: &in_band,
         field: &field_dirs,
     };
-    let mut metrics = compute(&data, &ex.corner, &w.data, &reference, cones);
+    let mut metrics = compute(&data, &w.data, &reference, cones);
     metrics.seconds = start.elapsed().as_secs_f64();
     Ok(RemeshOutput {
         data,
@@ -196,69 +212,6 @@ fn boundary_pins(
         }
     }
     Ok(pin)
-}
-
-/// Where output vertices go: boundary vertices onto the input boundary polyline, corners onto
-/// their corner, the rest onto the nearest point of the surface.
-struct Surface<'a> {
-    w: &'a Working,
-    tree: &'a TriangleTree,
-    /// Boundary edges of the working mesh as (a, b) vertex pairs.
-    boundary: Vec<[usize; 2]>,
-    boundary_tree: TriangleTree,
-}
-
-impl<'a> Surface<'a> {
-    fn new(w: &'a Working, tree: &'a TriangleTree) -> Self {
-        let p = &w.data.positions;
-        let boundary: Vec<[usize; 2]> = w
-            .data
-            .mesh
-            .boundary_loops()
-            .iter()
-            .flat_map(|lp| (0..lp.len()).map(move |i| [lp[i], lp[(i + 1) % lp.len()]]))
-            .collect();
-        // Degenerate triangles (a, b, b) make the segment tree reuse the triangle tree.
-        let boundary_tree =
-            TriangleTree::from_soup(boundary.iter().map(|&[a, b]| [p[a], p[b], p[b]]).collect());
-        Self {
-            w,
-            tree,
-            boundary,
-            boundary_tree,
-        }
-    }
-
-    fn on_surface(&self, x: DVec3) -> DVec3 {
-        self.tree.closest(x).map_or(x, |c| c.point)
-    }
-
-    /// Closest point on the boundary and the boundary edge it lies on.
-    fn on_boundary(&self, x: DVec3) -> Option<(DVec3, [usize; 2])> {
-        let c = self.boundary_tree.closest(x)?;
-        let [a, b] = self.boundary[c.triangle];
-        let p = &self.w.data.positions;
-        Some((closest_on_segment(x, p[a], p[b]), [a, b]))
-    }
-
-    fn project(&self, ex: &Extracted, v: usize) -> DVec3 {
-        let x = ex.positions[v];
-        if ex.corner[v] {
-            // The corner member nearest to the cluster centre.
-            let p = &self.w.data.positions;
-            let m = &self.w.data.mesh;
-            return ex.members[v]
-                .iter()
-                .filter(|&&u| m.is_boundary_vertex(u))
-                .map(|&u| p[u])
-                .min_by(|a, b| a.distance(x).total_cmp(&b.distance(x)))
-                .unwrap_or(x);
-        }
-        if ex.on_boundary[v] {
-            return self.on_boundary(x).map_or(x, |(y, _)| y);
-        }
-        self.on_surface(x)
-    }
 }
 
 /// Every face split at its centroid and edge midpoints: n-gon → n quads.

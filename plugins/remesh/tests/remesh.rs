@@ -331,3 +331,35 @@ fn roof_from_an_irregular_triangulation() {
     assert_targets("irregular roof", &r, h);
     assert_boundary_preserved("irregular roof", &input, &r);
 }
+
+fn bundled(name: &str) -> MeshData {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/meshes");
+    nervi_core::mesh::obj::read_obj(&path.join(name)).unwrap()
+}
+
+/// Noisy near-umbilic examples (domes of revolution over a square and an L, vertices moved by
+/// up to 10 and 5 cm): their principal directions are not defined at panel scale, so the
+/// remesh must follow the boundary without spurious cones, not the noise.
+#[test]
+fn noisy_domes_give_clean_grids() {
+    for (name, h) in [("dome_20x20.obj", 2.0), ("l_shape.obj", 2.0)] {
+        let input = bundled(name);
+        let r = remesh(&input, &CURVATURE, &[], &RemeshSettings::new(h)).unwrap();
+        let m = &r.metrics;
+        print(name, m);
+        assert_eq!(m.field_cones, 0, "{name}");
+        assert_eq!(m.quad_fraction, 1.0, "{name}");
+        assert_eq!(m.singular_vertices, 0, "{name}");
+        assert!(m.edge_length_cv <= 0.1, "{name}: cv {}", m.edge_length_cv);
+        assert!(m.min_corner_angle_deg >= 60.0, "{name}");
+        assert_eq!(m.flipped_faces, 0, "{name}");
+        // The input's own noise (up to 0.17 m off its smooth surface on the dome, 0.35 % of
+        // the diagonal) bounds how close a smooth coarser mesh can be.
+        assert!(
+            m.hausdorff_relative <= 0.007,
+            "{name}: {}",
+            m.hausdorff_relative
+        );
+        assert_boundary_preserved(name, &input, &r);
+    }
+}
