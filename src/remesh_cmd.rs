@@ -4,8 +4,10 @@
 //! FIELD.json: `{"vertex_directions": [[x, y, z], …], "vertex_weights": [w, …]}` (one per
 //! input vertex) or the same with `face_` (one per input face); weights are optional (1).
 
+use crate::scene::{SceneFile, SupportSpec};
 use nervi_core::mesh::obj::{read_obj, write_obj};
 use nervi_core::mesh::{DVec3, MeshData};
+use nervi_core::schema::{Support, Supports};
 use nervi_remesh::{Guide, RemeshMetrics, RemeshSettings, remesh};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
@@ -34,6 +36,10 @@ pub struct RemeshArgs {
     /// Write the quad mesh (OBJ).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write a scene for the remeshed OBJ (needs --out): carried supports, and the input
+    /// scene's loads and constraints (or planarity + closeness + fairness for an OBJ).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
     /// Write the metrics as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -41,8 +47,10 @@ pub struct RemeshArgs {
 
 pub fn run(args: RemeshArgs) -> Result<(), String> {
     let is_scene = args.input.extension().and_then(|e| e.to_str()) == Some("toml");
-    // Supported input vertices: the scene's supports, or (bare OBJ, as in `nervi solve`)
-    // the whole boundary.
+    if args.scene.is_some() && args.out.is_none() {
+        return Err("--scene needs --out: the scene refers to the remeshed OBJ".into());
+    }
+    // Input supports: the scene's, or (bare OBJ, as in `nervi solve`) the whole boundary fixed.
     let (data, guide, supports) = match (is_scene, args.guide.as_str()) {
         (true, "stress") => stress_guide(&args.input)?,
         (true, _) => {
@@ -56,9 +64,7 @@ pub fn run(args: RemeshArgs) -> Result<(), String> {
             let data =
                 read_obj(&args.input).map_err(|e| format!("{}: {e}", args.input.display()))?;
             let guide = parse_guide(&args.guide, args.radius, &data)?;
-            let supports = (0..data.positions.len())
-                .map(|v| data.mesh.is_boundary_vertex(v))
-                .collect();
+            let supports = Supports::boundary(&data.mesh, Support::Fixed).0;
             (data, guide, supports)
         }
     };
@@ -70,17 +76,123 @@ pub fn run(args: RemeshArgs) -> Result<(), String> {
     if let Some(path) = &args.out {
         write_obj(path, &result.data.mesh, &result.data.positions).map_err(|e| e.to_string())?;
     }
+    if let (Some(scene), Some(obj)) = (&args.scene, &args.out) {
+        let source = is_scene.then_some(args.input.as_path());
+        remeshed_scene(source, &args.input, &data, &result, obj, scene)?;
+    }
     if let Some(path) = &args.json {
         let mut v = metrics_json(&result.metrics);
-        // Supports carried over: output vertices on supported parts of the input boundary.
-        let supported: Vec<usize> = (0..result.supported.len())
-            .filter(|&v| result.supported[v])
-            .collect();
-        v["supported_vertices"] = json!(supported);
+        let of = |kind: Support| -> Vec<usize> {
+            (0..result.supports.len())
+                .filter(|&v| result.supports[v] == kind)
+                .collect()
+        };
+        v["supported_vertices"] = json!(
+            (0..result.supports.len())
+                .filter(|&v| result.supports[v] != Support::Free)
+                .collect::<Vec<_>>()
+        );
+        v["supports"] = json!({
+            "fixed": of(Support::Fixed),
+            "gliding": of(Support::Gliding { z_fixed: false }),
+            "gliding_z_fixed": of(Support::Gliding { z_fixed: true }),
+        });
         std::fs::write(path, format!("{v:#}\n"))
             .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
     }
     Ok(())
+}
+
+/// Writes the scene of the remeshed mesh, ready for `nervi solve` (the post-optimization of
+/// thesis step 4): the carried supports; from a source scene its loads, constraints and
+/// settings (point loads and handles moved to the nearest output vertex); from a bare OBJ
+/// planarity, closeness to that OBJ and fairness, as in `assets/scenes/dome.toml`.
+fn remeshed_scene(
+    source: Option<&Path>,
+    input: &Path,
+    data: &MeshData,
+    result: &nervi_remesh::RemeshOutput,
+    obj: &Path,
+    scene: &Path,
+) -> Result<(), String> {
+    let dir = scene.parent().unwrap_or(Path::new("."));
+    let mut spec = match source {
+        Some(path) => SceneFile::load(path).map_err(|e| e.to_string())?,
+        None => {
+            let mut spec = SceneFile::default();
+            spec.mesh.reference = Some(relative_path(dir, input)?);
+            spec.constraints = [("planarity", 1.0), ("closeness", 0.01), ("fairness", 0.01)]
+                .into_iter()
+                .map(|(c, w)| (c.to_string(), w))
+                .collect();
+            spec.solver.iterations = Some(50);
+            spec
+        }
+    };
+    // The stress remesh follows the solved surface: closeness to the remeshed mesh itself.
+    if source.is_some() {
+        spec.mesh.reference = None;
+    }
+    spec.mesh.file = Some(relative_path(dir, obj)?);
+    let out = &result.data.positions;
+    let nearest = |v: usize| -> usize {
+        let x = data.positions[v];
+        (0..out.len())
+            .min_by(|&a, &b| out[a].distance(x).total_cmp(&out[b].distance(x)))
+            .unwrap_or(0)
+    };
+    for load in &mut spec.loads.point_kn {
+        load.0 = nearest(load.0);
+    }
+    for h in &mut spec.handles {
+        h.vertex = nearest(h.vertex);
+    }
+    let of = |kind: Support| -> Vec<usize> {
+        (0..result.supports.len())
+            .filter(|&v| result.supports[v] == kind)
+            .collect()
+    };
+    spec.supports = SupportSpec {
+        boundary: Some("free".into()),
+        fixed: of(Support::Fixed),
+        gliding: of(Support::Gliding { z_fixed: false }),
+        gliding_z_fixed: of(Support::Gliding { z_fixed: true }),
+        free: Vec::new(),
+    };
+    spec.save(
+        scene,
+        &format!(
+            "Remeshed from {} by `nervi remesh` (mean edge {:.3}),\n\
+             supports carried over from the input boundary.\n\
+             Post-optimize with `nervi solve {}`.",
+            input.display(),
+            result.metrics.edge_length_mean,
+            scene.display()
+        ),
+    )
+}
+
+/// `to` relative to the directory `dir` (both made absolute first).
+fn relative_path(dir: &Path, to: &Path) -> Result<PathBuf, String> {
+    let abs = |p: &Path| -> Result<PathBuf, String> {
+        let base = if p.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            p
+        };
+        std::path::absolute(base).map_err(|e| format!("{}: {e}", p.display()))
+    };
+    let (dir, to) = (abs(dir)?, abs(to)?);
+    let (d, t): (Vec<_>, Vec<_>) = (dir.components().collect(), to.components().collect());
+    let common = d.iter().zip(&t).take_while(|(a, b)| a == b).count();
+    let mut rel = PathBuf::new();
+    for _ in common..d.len() {
+        rel.push("..");
+    }
+    for c in &t[common..] {
+        rel.push(c);
+    }
+    Ok(rel)
 }
 
 /// For `nervi bench remesh`: remeshes the benchmark roof of `2 n²` triangles at `edge` and
@@ -125,7 +237,7 @@ fn parse_guide(guide: &str, radius: Option<f64>, data: &MeshData) -> Result<Guid
 /// Solves the scene (which must have `equilibrium`) and returns its solved mesh with the
 /// principal directions of the projected stress estimate (thesis eq. 4.4) lifted from plan to
 /// the tangent planes, weighted by the anisotropy |σ₁ − σ₂|.
-fn stress_guide(path: &Path) -> Result<(MeshData, Guide, Vec<bool>), String> {
+fn stress_guide(path: &Path) -> Result<(MeshData, Guide, Vec<Support>), String> {
     let scene = crate::scene::Scene::load(path).map_err(|e| e.to_string())?;
     if !scene.constraints.iter().any(|(c, _)| c == "equilibrium") {
         return Err(format!(
@@ -170,9 +282,7 @@ fn stress_guide(path: &Path) -> Result<(MeshData, Guide, Vec<bool>), String> {
             0.0
         });
     }
-    let supports = (0..data.positions.len())
-        .map(|v| scene.supports.is_supported(v))
-        .collect();
+    let supports = scene.supports.0.clone();
     Ok((
         data,
         Guide::VertexField {

@@ -10,7 +10,7 @@ use nervi_equilibrium::{AllowableStress, Equilibrium, EquilibriumMode, check_inp
 use nervi_geometry::{
     Circularity, Closeness, Conical, Fairness, FixedVertices, Gliding, HandleTargets, Planarity,
 };
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -46,7 +46,7 @@ pub enum SceneError {
     Invalid { file: String, message: String },
 }
 
-#[derive(Debug, Clone, Deserialize, Default)]
+#[derive(Debug, Clone, Deserialize, Serialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct SceneFile {
     pub mesh: MeshSpec,
@@ -63,8 +63,31 @@ pub struct SceneFile {
     pub equilibrium: Option<EquilibriumSpec>,
 }
 
+impl SceneFile {
+    /// Reads and parses a scene file (not yet checked against its mesh: see [`Scene::load`]).
+    pub fn load(path: &Path) -> Result<Self, SceneError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+            file: file.clone(),
+            source,
+        })?;
+        toml::from_str(&text).map_err(|e| SceneError::Parse {
+            file,
+            message: e.to_string().trim().replace('\n', " "),
+        })
+    }
+
+    /// Writes the scene as TOML under a comment header.
+    pub fn save(&self, path: &Path, header: &str) -> Result<(), String> {
+        let body = toml::to_string(self).map_err(|e| format!("scene: {e}"))?;
+        let head: String = header.lines().map(|l| format!("# {l}\n")).collect();
+        std::fs::write(path, format!("{head}{body}"))
+            .map_err(|e| format!("{}: cannot write: {e}", path.display()))
+    }
+}
+
 /// `[equilibrium]`: settings of the `equilibrium` constraint.
-#[derive(Debug, Clone, Deserialize, Default)]
+#[derive(Debug, Clone, Deserialize, Serialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct EquilibriumSpec {
     /// "any" (default), "compression" or "tension".
@@ -76,7 +99,7 @@ pub struct EquilibriumSpec {
 }
 
 /// Either `file` (OBJ, relative to the scene file) or a `primitive`.
-#[derive(Debug, Clone, Deserialize, Default)]
+#[derive(Debug, Clone, Deserialize, Serialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct MeshSpec {
     pub file: Option<PathBuf>,
@@ -89,7 +112,7 @@ pub struct MeshSpec {
     pub reference: Option<PathBuf>,
 }
 
-#[derive(Debug, Clone, Deserialize, Default)]
+#[derive(Debug, Clone, Deserialize, Serialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct SupportSpec {
     /// Applied to every boundary vertex first: "fixed", "gliding", "gliding_z_fixed", "free".
@@ -100,10 +123,12 @@ pub struct SupportSpec {
     #[serde(default)]
     pub gliding: Vec<usize>,
     #[serde(default)]
+    pub gliding_z_fixed: Vec<usize>,
+    #[serde(default)]
     pub free: Vec<usize>,
 }
 
-#[derive(Debug, Clone, Deserialize, Default)]
+#[derive(Debug, Clone, Deserialize, Serialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct LoadSpec {
     #[serde(default)]
@@ -115,7 +140,7 @@ pub struct LoadSpec {
     pub point_kn: Vec<(usize, f64)>,
 }
 
-#[derive(Debug, Clone, Deserialize, Default)]
+#[derive(Debug, Clone, Deserialize, Serialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct SolverSpec {
     pub iterations: Option<usize>,
@@ -130,7 +155,7 @@ pub struct SolverSpec {
     pub freeze_positions: Option<bool>,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct HandleSpec {
     pub vertex: usize,
@@ -162,17 +187,9 @@ fn invalid(file: &str, message: impl Into<String>) -> SceneError {
 impl Scene {
     /// Loads a scene file.
     pub fn load(path: &Path) -> Result<Self, SceneError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
-            file: file.clone(),
-            source,
-        })?;
-        let spec: SceneFile = toml::from_str(&text).map_err(|e| SceneError::Parse {
-            file: file.clone(),
-            message: e.to_string().trim().replace('\n', " "),
-        })?;
+        let spec = SceneFile::load(path)?;
         let dir = path.parent().unwrap_or(Path::new("."));
-        Self::from_spec(spec, dir, &file)
+        Self::from_spec(spec, dir, &path.display().to_string())
     }
 
     pub fn from_spec(spec: SceneFile, dir: &Path, file: &str) -> Result<Self, SceneError> {
@@ -206,6 +223,10 @@ impl Scene {
         for (list, kind) in [
             (&spec.supports.fixed, Support::Fixed),
             (&spec.supports.gliding, Support::Gliding { z_fixed: false }),
+            (
+                &spec.supports.gliding_z_fixed,
+                Support::Gliding { z_fixed: true },
+            ),
             (&spec.supports.free, Support::Free),
         ] {
             for &v in list {

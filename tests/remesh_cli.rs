@@ -15,7 +15,7 @@ fn json_of(out: &Output, path: &PathBuf) -> serde_json::Value {
 /// Hausdorff ≤ 0.5 %).
 #[test]
 fn scene_remeshed_along_principal_stress() {
-    let (obj, js) = (tmp("stress.obj"), tmp("stress.json"));
+    let (obj, js, scene) = (tmp("stress.obj"), tmp("stress.json"), tmp("stress.toml"));
     let out = nervi(&[
         "remesh",
         "assets/scenes/dome_equilibrium.toml",
@@ -27,6 +27,8 @@ fn scene_remeshed_along_principal_stress() {
         obj.to_str().unwrap(),
         "--json",
         js.to_str().unwrap(),
+        "--scene",
+        scene.to_str().unwrap(),
     ]);
     let v = json_of(&out, &js);
     assert!(v["quad_fraction"].as_f64().unwrap() >= 0.97, "{v}");
@@ -46,6 +48,64 @@ fn scene_remeshed_along_principal_stress() {
     let text = std::fs::read_to_string(&obj).unwrap();
     let faces = text.lines().filter(|l| l.starts_with("f ")).count() as u64;
     assert_eq!(Some(faces), v["faces"].as_u64());
+    // The kinds carry over too: the four fixed corners, gliding (height kept) between.
+    assert_eq!(v["supports"]["fixed"].as_array().unwrap().len(), 4, "{v}");
+    assert_eq!(
+        v["supports"]["gliding_z_fixed"].as_array().unwrap().len(),
+        boundary - 4
+    );
+    // Thesis step 4 on the written scene: planar panels in equilibrium under the same loads.
+    let solved = tmp("stress_solved.json");
+    let out = nervi(&[
+        "solve",
+        scene.to_str().unwrap(),
+        "--json",
+        solved.to_str().unwrap(),
+    ]);
+    let s = json_of(&out, &solved);
+    assert!(s["planarity_max_pct"].as_f64().unwrap() < 1.0, "{s}");
+    assert!(s["equilibrium_mean_pct"].as_f64().unwrap() < 0.5, "{s}");
+    assert!(s["fixed_max_mm"].as_f64().unwrap() < 1.0, "{s}");
+}
+
+/// The bundled noisy saddle roof remeshed along its principal curvature directions, then
+/// planarized through the written scene: below 2 % planarity (the issue's target) because
+/// principal directions are conjugate.
+#[test]
+fn principal_remesh_of_a_bundled_roof_planarizes_through_its_scene() {
+    let (obj, js, scene) = (tmp("saddle.obj"), tmp("saddle.json"), tmp("saddle.toml"));
+    let out = nervi(&[
+        "remesh",
+        "assets/meshes/hypar_16x16.obj",
+        "--edge",
+        "2",
+        "--out",
+        obj.to_str().unwrap(),
+        "--json",
+        js.to_str().unwrap(),
+        "--scene",
+        scene.to_str().unwrap(),
+    ]);
+    let v = json_of(&out, &js);
+    assert_eq!(v["quad_fraction"].as_f64(), Some(1.0), "{v}");
+    assert!(v["alignment_mean_deg"].as_f64().unwrap() <= 5.0, "{v}");
+    assert!(v["alignment_p95_deg"].as_f64().unwrap() <= 12.0, "{v}");
+    let text = std::fs::read_to_string(&scene).unwrap();
+    assert!(
+        text.contains("reference = \"") && text.contains("hypar_16x16.obj"),
+        "{text}"
+    );
+    let solved = tmp("saddle_solved.json");
+    let out = nervi(&[
+        "solve",
+        scene.to_str().unwrap(),
+        "--json",
+        solved.to_str().unwrap(),
+    ]);
+    let s = json_of(&out, &solved);
+    assert!(s["planarity_max_pct"].as_f64().unwrap() < 2.0, "{s}");
+    // Close to the input surface (noisy by up to 8 cm) after planarization.
+    assert!(s["closeness_max_mm"].as_f64().unwrap() < 150.0, "{s}");
 }
 
 #[test]
@@ -94,6 +154,28 @@ fn bad_remesh_requests_are_one_line_errors() {
                 "--radius=0",
             ],
             "--radius 0 must be a positive length",
+        ),
+        (
+            vec![
+                "remesh",
+                "assets/meshes/dome_20x20.obj",
+                "--edge",
+                "2",
+                "--scene",
+                "x.toml",
+            ],
+            "--scene needs --out",
+        ),
+        (
+            vec![
+                "remesh",
+                "assets/meshes/dome_20x20.obj",
+                "--edge",
+                "2",
+                "--out",
+                "no/such/dir/out.obj",
+            ],
+            "no/such/dir/out.obj: cannot write",
         ),
     ] {
         let out = nervi(&args);

@@ -375,3 +375,57 @@ pub fn compact(ex: Extracted) -> Result<Extracted, RemeshError> {
         .collect();
     Ok(out)
 }
+
+/// A triangle whose largest angle exceeds this (degrees) is a sliver: its apex lies on the
+/// opposite edge, where the lattice put three points on one line.
+const SLIVER_ANGLE_DEG: f64 = 150.0;
+
+/// Removes sliver triangles by moving their apex into the face across the long edge (that
+/// face gains a vertex, the sliver disappears; the cleanup then repairs the parity).
+pub fn remove_slivers(positions: &[DVec3], mut faces: Vec<Vec<usize>>) -> Vec<Vec<usize>> {
+    let cos_limit = SLIVER_ANGLE_DEG.to_radians().cos();
+    loop {
+        let mut owner: HashMap<(usize, usize), usize> = HashMap::new();
+        for (f, face) in faces.iter().enumerate() {
+            for k in 0..face.len() {
+                owner.insert((face[k], face[(k + 1) % face.len()]), f);
+            }
+        }
+        let mut touched = vec![false; faces.len()];
+        let mut removed = vec![false; faces.len()];
+        let mut changed = false;
+        for f in 0..faces.len() {
+            if faces[f].len() != 3 || touched[f] {
+                continue;
+            }
+            for k in 0..3 {
+                let (a, b, c) = (faces[f][k], faces[f][(k + 1) % 3], faces[f][(k + 2) % 3]);
+                let (u, v) = (positions[a] - positions[c], positions[b] - positions[c]);
+                let cos = u.dot(v) / (u.length() * v.length()).max(f64::MIN_POSITIVE);
+                let Some(&g) = owner.get(&(b, a)) else {
+                    continue;
+                };
+                if cos > cos_limit || touched[g] || faces[g].contains(&c) {
+                    continue;
+                }
+                // g runs … b, a …: c goes between them.
+                let i = faces[g].iter().position(|&x| x == b).unwrap_or(0);
+                faces[g].insert(i + 1, c);
+                touched[f] = true;
+                touched[g] = true;
+                removed[f] = true;
+                changed = true;
+                break;
+            }
+        }
+        if !changed {
+            return faces;
+        }
+        faces = faces
+            .into_iter()
+            .zip(removed)
+            .filter(|(_, r)| !r)
+            .map(|(f, _)| f)
+            .collect();
+    }
+}

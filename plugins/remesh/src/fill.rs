@@ -18,6 +18,9 @@ use nervi_core::mesh::PolyMesh;
 const GAP_RATIO: f64 = 1.3;
 /// Largest interior hole (in edges) closed by one face.
 const MAX_HOLE: usize = 16;
+/// Output boundary vertices closer than this (× h) to the input boundary are moved onto it
+/// rather than joined to it by slivers.
+const SNAP: f64 = 0.3;
 
 /// Fills boundary gaps and small holes of `ex` (positions already on the surface). Returns
 /// the number of faces added.
@@ -26,6 +29,15 @@ pub fn fill_gaps(ex: &mut Extracted, surface: &Surface, h: f64) -> usize {
         return 0;
     };
     let before = ex.faces.len();
+    for &v in mesh.boundary_loops().iter().flatten() {
+        if !ex.on_boundary[v]
+            && let Some(hit) = surface.on_boundary(ex.positions[v])
+            && hit.point.distance(ex.positions[v]) < SNAP * h
+        {
+            ex.positions[v] = hit.point;
+            ex.on_boundary[v] = true;
+        }
+    }
     for lp in mesh.boundary_loops() {
         let on: Vec<usize> = (0..lp.len()).filter(|&k| ex.on_boundary[lp[k]]).collect();
         if on.is_empty() {
@@ -56,12 +68,13 @@ pub fn fill_gaps(ex: &mut Extracted, surface: &Surface, h: f64) -> usize {
 /// boundary) and the input boundary arc between its ends, if they differ.
 fn fill_one(ex: &mut Extracted, surface: &Surface, chain: &[usize], h: f64) {
     let (a, b) = (chain[0], chain[chain.len() - 1]);
-    let (Some((_, pa)), Some((_, pb))) = (
+    let (Some(ha), Some(hb)) = (
         surface.on_boundary(ex.positions[a]),
         surface.on_boundary(ex.positions[b]),
     ) else {
         return;
     };
+    let (pa, pb) = (ha.at, hb.at);
     if pa.lp != pb.lp {
         return;
     }
@@ -111,52 +124,31 @@ fn push_vertex(ex: &mut Extracted, x: DVec3, n: DVec3, corner: bool) -> usize {
     ex.positions.len() - 1
 }
 
-/// Faces between two chains with common ends, `inner` (output side) and `outer` (input
-/// boundary side), advancing along both by arc-length fraction: a quad where both step
-/// together, a triangle where one side is ahead.
+/// Triangles between two chains with common ends, `inner` (output side) and `outer` (input
+/// boundary side), stitched by the shorter diagonal at each step (so no sliver spans an
+/// oblique stretch); the cleanup pairs them into quads.
 fn ladder(ex: &mut Extracted, inner: &[usize], outer: &[usize]) {
-    let fractions = |c: &[usize]| -> Vec<f64> {
-        let mut s = vec![0.0];
-        for w in c.windows(2) {
-            let d = ex.positions[w[0]].distance(ex.positions[w[1]]);
-            s.push(s.last().unwrap_or(&0.0) + d);
-        }
-        let t = s.last().copied().unwrap_or(1.0).max(f64::MIN_POSITIVE);
-        s.iter().map(|x| x / t).collect()
-    };
-    let (fa, fb) = (fractions(inner), fractions(outer));
+    let p = &ex.positions;
     let (m, n) = (inner.len() - 1, outer.len() - 1);
     let (mut i, mut j) = (0, 0);
     let mut faces = Vec::new();
     while i < m || j < n {
-        let both = (i < m && j < n).then(|| (fa[i + 1] - fb[j + 1]).abs());
-        let only_a = (i < m).then(|| (fa[i + 1] - fb[j]).abs());
-        let only_b = (j < n).then(|| (fa[i] - fb[j + 1]).abs());
-        let best = [only_a, only_b]
-            .into_iter()
-            .flatten()
-            .fold(f64::INFINITY, f64::min);
+        let advance_inner = j == n
+            || (i < m
+                && p[inner[i + 1]].distance(p[outer[j]]) <= p[inner[i]].distance(p[outer[j + 1]]));
         // Counter-clockwise: outer forward, inner backward.
-        let face = if both.is_some_and(|d| d <= best + 0.25 / m.max(n) as f64) {
-            let f = vec![outer[j], outer[j + 1], inner[i + 1], inner[i]];
+        let mut face = if advance_inner {
             i += 1;
-            j += 1;
-            f
-        } else if only_a.is_some_and(|d| d <= best) {
-            let f = vec![outer[j], inner[i + 1], inner[i]];
-            i += 1;
-            f
+            vec![outer[j], inner[i], inner[i - 1]]
         } else {
-            let f = vec![outer[j], outer[j + 1], inner[i]];
             j += 1;
-            f
+            vec![outer[j - 1], outer[j], inner[i]]
         };
-        let mut face = face;
         face.dedup();
         if face.first() == face.last() && face.len() > 1 {
             face.pop();
         }
-        if face.len() >= 3 {
+        if face.len() == 3 {
             faces.push(face);
         }
     }

@@ -3,8 +3,8 @@
 
 use crate::RemeshError;
 use crate::cleanup::quadrangulate;
-use crate::closest::{TriangleTree, closest_on_segment};
-use crate::extract::{Extracted, compact, extract, manifold_faces, split_large};
+use crate::closest::TriangleTree;
+use crate::extract::{Extracted, compact, extract, manifold_faces, remove_slivers, split_large};
 use crate::field::{FieldSettings, boundary_band, design_cross_field, vertex_directions};
 use crate::fill::fill_gaps;
 use crate::guide::{Guide, face_guide};
@@ -14,6 +14,7 @@ use crate::prepare::{Working, working_mesh};
 use crate::surface::Surface;
 use glam::DVec3;
 use nervi_core::mesh::{MeshData, PolyMesh};
+use nervi_core::schema::Support;
 use std::time::Instant;
 
 #[derive(Debug, Clone, Copy)]
@@ -54,20 +55,20 @@ impl RemeshSettings {
 #[derive(Debug, Clone)]
 pub struct RemeshOutput {
     pub data: MeshData,
-    /// Per output vertex: lies on a supported part of the input boundary.
-    pub supported: Vec<bool>,
+    /// Per output vertex: the support of the input boundary it lies on.
+    pub supports: Vec<Support>,
     /// Per output vertex: a boundary corner.
     pub corner: Vec<bool>,
     pub metrics: RemeshMetrics,
 }
 
-/// Remeshes `input` into quads along `guide`. `supports` flags input vertices that are
-/// supported (may be empty); output boundary vertices between two supported input vertices
-/// (or on one) are supported.
+/// Remeshes `input` into quads along `guide`. `supports` gives each input vertex's support
+/// (may be empty: all free); an output boundary vertex on an input vertex takes its support,
+/// one between two input vertices the weaker of theirs.
 pub fn remesh(
     input: &MeshData,
     guide: &Guide,
-    supports: &[bool],
+    supports: &[Support],
     s: &RemeshSettings,
 ) -> Result<RemeshOutput, RemeshError> {
     let start = Instant::now();
@@ -118,15 +119,11 @@ pub fn remesh(
         ex.positions[v] = surface.project(&ex, v);
     }
     fill_gaps(&mut ex, &surface, h);
-    let faces = quadrangulate(
-        &ex.positions,
-        &ex.normals,
-        std::mem::take(&mut ex.faces),
-        max_degree,
-    )
-    .into_iter()
-    .flat_map(|f| split_large(f, max_degree))
-    .collect();
+    let faces = remove_slivers(&ex.positions, std::mem::take(&mut ex.faces));
+    let faces = quadrangulate(&ex.positions, &ex.normals, faces, max_degree)
+        .into_iter()
+        .flat_map(|f| split_large(f, max_degree))
+        .collect();
     ex.faces = manifold_faces(ex.positions.len(), faces);
     let mut ex = compact(ex)?;
     if s.pure_quad {
@@ -134,7 +131,7 @@ pub fn remesh(
     }
     let data = MeshData::new(ex.positions.clone(), &ex.faces)?;
     let data = relax(data, &ex, &surface, s.relax);
-    let supported = carry_supports(&data, &ex, &w, supports);
+    let supports = carry_supports(&data, &ex, &w, &surface, supports);
     let in_band = band_faces(wm, wp, band);
     let field_dirs: Vec<DVec3> = (0..wm.n_faces()).map(|f| field.direction(f)).collect();
     let reference = AlignmentReference {
@@ -149,7 +146,7 @@ pub fn remesh(
     metrics.seconds = start.elapsed().as_secs_f64();
     Ok(RemeshOutput {
         data,
-        supported,
+        supports,
         corner: ex.corner,
         metrics,
     })
@@ -252,7 +249,7 @@ fn split_into_quads(ex: Extracted, surface: &Surface) -> Extracted {
                     let x = 0.5 * (ex.positions[a] + ex.positions[b]);
                     let on_b = count[&key] == 1 && ex.on_boundary[a] && ex.on_boundary[b];
                     let y = if on_b {
-                        surface.on_boundary(x).map_or(x, |(y, _)| y)
+                        surface.on_boundary(x).map_or(x, |b| b.point)
                     } else {
                         surface.on_surface(x)
                     };
@@ -296,7 +293,7 @@ fn relax(mut data: MeshData, ex: &Extracted, surface: &Surface, steps: usize) ->
                 let d = mean - p[v];
                 let x = p[v] + 0.5 * (d - n * d.dot(n));
                 if boundary && ex.on_boundary[v] {
-                    surface.on_boundary(x).map_or(x, |(y, _)| y)
+                    surface.on_boundary(x).map_or(x, |b| b.point)
                 } else {
                     surface.on_surface(x)
                 }
@@ -307,43 +304,55 @@ fn relax(mut data: MeshData, ex: &Extracted, surface: &Surface, steps: usize) ->
     data
 }
 
-/// Output vertex supported if it holds a supported input vertex, or lies on a boundary edge
-/// of the working mesh between two supported vertices (split vertices inherit from both).
-fn carry_supports(data: &MeshData, ex: &Extracted, w: &Working, supports: &[bool]) -> Vec<bool> {
+/// The support an output vertex takes over: the strongest of the boundary input vertices it
+/// holds, else that of the working boundary edge it lies on (both ends' common support; split
+/// vertices inherit the same way).
+fn carry_supports(
+    data: &MeshData,
+    ex: &Extracted,
+    w: &Working,
+    surface: &Surface,
+    supports: &[Support],
+) -> Vec<Support> {
     let n = data.positions.len();
     if supports.is_empty() {
-        return vec![false; n];
+        return vec![Support::Free; n];
     }
-    let flags = w.extend_vertex_data(supports, |a, b| *a && *b);
-    let p = &w.data.positions;
+    let kinds = w.extend_vertex_data(supports, |a, b| common_support(*a, *b));
     let m = &w.data.mesh;
-    let boundary: Vec<[usize; 2]> = m
-        .boundary_loops()
-        .iter()
-        .flat_map(|lp| (0..lp.len()).map(move |i| [lp[i], lp[(i + 1) % lp.len()]]))
-        .collect();
     (0..n)
         .map(|v| {
-            if ex.members[v]
+            let held = ex.members[v]
                 .iter()
-                .any(|&u| flags[u] && m.is_boundary_vertex(u))
-            {
-                return true;
+                .filter(|&&u| m.is_boundary_vertex(u))
+                .map(|&u| kinds[u])
+                .max_by_key(|&k| strength(k));
+            match held {
+                Some(k) if k != Support::Free => k,
+                _ if !data.mesh.is_boundary_vertex(v) => Support::Free,
+                _ => surface
+                    .on_boundary(data.positions[v])
+                    .map_or(Support::Free, |b| {
+                        common_support(kinds[b.edge[0]], kinds[b.edge[1]])
+                    }),
             }
-            if !data.mesh.is_boundary_vertex(v) {
-                return false;
-            }
-            let x = data.positions[v];
-            boundary
-                .iter()
-                .min_by(|a, b| {
-                    let da = closest_on_segment(x, p[a[0]], p[a[1]]).distance(x);
-                    let db = closest_on_segment(x, p[b[0]], p[b[1]]).distance(x);
-                    da.total_cmp(&db)
-                })
-                .is_some_and(|&[a, b]| flags[a] && flags[b])
         })
         .collect()
+}
+
+/// Free < gliding (height free) < gliding with fixed height < fixed.
+fn strength(s: Support) -> u8 {
+    match s {
+        Support::Free => 0,
+        Support::Gliding { z_fixed: false } => 1,
+        Support::Gliding { z_fixed: true } => 2,
+        Support::Fixed => 3,
+    }
+}
+
+/// The support of a point between two supported points: the weaker of the two.
+fn common_support(a: Support, b: Support) -> Support {
+    if strength(a) <= strength(b) { a } else { b }
 }
 
 fn band_faces(m: &PolyMesh, p: &[DVec3], band: Option<f64>) -> Vec<bool> {

@@ -13,6 +13,15 @@ pub struct ArcPoint {
     pub s: f64,
 }
 
+/// The closest boundary point of [`Surface::on_boundary`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoundaryHit {
+    pub point: DVec3,
+    pub at: ArcPoint,
+    /// The working-mesh boundary edge it lies on.
+    pub edge: [usize; 2],
+}
+
 /// Where output vertices go: boundary vertices onto the input boundary polyline, corners onto
 /// their corner, the rest onto the nearest point of the surface.
 pub struct Surface<'a> {
@@ -64,20 +73,21 @@ impl<'a> Surface<'a> {
         self.tree.closest(x).map_or(x, |c| c.point)
     }
 
-    /// Closest point on the boundary and where it lies on its loop.
-    pub fn on_boundary(&self, x: DVec3) -> Option<(DVec3, ArcPoint)> {
+    /// Closest point on the boundary: where it lies on its loop, and on which working edge.
+    pub fn on_boundary(&self, x: DVec3) -> Option<BoundaryHit> {
         let c = self.boundary_tree.closest(x)?;
         let [a, b] = self.boundary[c.triangle];
         let p = &self.w.data.positions;
-        let y = closest_on_segment(x, p[a], p[b]);
+        let point = closest_on_segment(x, p[a], p[b]);
         let (lp, i) = self.edge_at[c.triangle];
-        Some((
-            y,
-            ArcPoint {
+        Some(BoundaryHit {
+            point,
+            at: ArcPoint {
                 lp,
-                s: self.arc[lp][i] + y.distance(p[a]),
+                s: self.arc[lp][i] + point.distance(p[a]),
             },
-        ))
+            edge: [a, b],
+        })
     }
 
     /// Total length of boundary loop `lp`.
@@ -132,7 +142,7 @@ impl<'a> Surface<'a> {
                 .unwrap_or(x);
         }
         if ex.on_boundary[v] {
-            return self.on_boundary(x).map_or(x, |(y, _)| y);
+            return self.on_boundary(x).map_or(x, |b| b.point);
         }
         self.on_surface(x)
     }

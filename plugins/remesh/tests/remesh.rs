@@ -167,13 +167,34 @@ fn torus_patch_follows_meridians_and_parallels() {
 #[test]
 fn supports_are_carried_from_the_input_boundary() {
     let input = roof(30);
-    // Support the side y = −4 only.
-    let supports: Vec<bool> = input.positions.iter().map(|p| p.y < -4.0 + 1e-9).collect();
+    // Support the side y = −4 only: fixed at its two corners, gliding between.
+    let on_side = |p: &DVec3| p.y < -4.0 + 1e-9;
+    let supports: Vec<Support> = input
+        .positions
+        .iter()
+        .map(|p| match (on_side(p), (p.x.abs() - 6.0).abs() < 1e-9) {
+            (true, true) => Support::Fixed,
+            (true, false) => Support::Gliding { z_fixed: true },
+            _ => Support::Free,
+        })
+        .collect();
     let r = remesh(&input, &CURVATURE, &supports, &RemeshSettings::new(0.5)).unwrap();
     let p = &r.data.positions;
-    let carried: Vec<usize> = (0..p.len()).filter(|&v| r.supported[v]).collect();
-    assert!(carried.iter().all(|&v| (p[v].y + 4.0).abs() < 1e-9));
-    // 12 m side at h = 0.5: 25 vertices.
+    let carried: Vec<usize> = (0..p.len())
+        .filter(|&v| r.supports[v] != Support::Free)
+        .collect();
+    assert!(carried.iter().all(|&v| on_side(&p[v])));
+    let fixed: Vec<DVec3> = carried
+        .iter()
+        .filter(|&&v| r.supports[v] == Support::Fixed)
+        .map(|&v| p[v])
+        .collect();
+    assert_eq!(fixed.len(), 2, "{fixed:?}");
+    assert!(fixed.iter().all(|x| (x.x.abs() - 6.0).abs() < 1e-9));
+    assert!(carried.iter().all(|&v| matches!(
+        r.supports[v],
+        Support::Fixed | Support::Gliding { z_fixed: true }
+    )));
     // One vertex per h of arc along that side (it is curved: longer than 12 m).
     let ip = &input.positions;
     let side: f64 = input
@@ -199,7 +220,7 @@ fn bad_input_gives_typed_errors() {
         Err(RemeshError::BadSettings(_))
     ));
     assert!(matches!(
-        remesh(&input, &CURVATURE, &[true], &s(0.5)),
+        remesh(&input, &CURVATURE, &[Support::Fixed], &s(0.5)),
         Err(RemeshError::BadSettings(_))
     ));
     let wrong = Guide::VertexField {

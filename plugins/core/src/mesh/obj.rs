@@ -13,6 +13,12 @@ pub enum ObjError {
         #[source]
         source: std::io::Error,
     },
+    #[error("{file}: cannot write: {source}")]
+    Write {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
     #[error("{file}:{line}: {message}")]
     Parse {
         file: String,
@@ -163,7 +169,7 @@ pub fn format_obj(mesh: &PolyMesh, positions: &[DVec3]) -> String {
 }
 
 pub fn write_obj(path: &Path, mesh: &PolyMesh, positions: &[DVec3]) -> Result<(), ObjError> {
-    std::fs::write(path, format_obj(mesh, positions)).map_err(|source| ObjError::Io {
+    std::fs::write(path, format_obj(mesh, positions)).map_err(|source| ObjError::Write {
         file: path.display().to_string(),
         source,
     })
@@ -359,5 +365,9 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
+        let unwritable = dir.join("no-such-dir").join("out.obj");
+        let err = write_obj(&unwritable, &d.mesh, &d.positions).unwrap_err();
+        assert!(matches!(err, ObjError::Write { .. }), "{err:?}");
+        assert!(err.to_string().contains("cannot write"), "{err}");
     }
 }
