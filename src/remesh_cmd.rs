@@ -236,7 +236,7 @@ fn parse_guide(guide: &str, radius: Option<f64>, data: &MeshData) -> Result<Guid
 
 /// Solves the scene (which must have `equilibrium`) and returns its solved mesh with the
 /// principal directions of the projected stress estimate (thesis eq. 4.4) lifted from plan to
-/// the tangent planes, weighted by the anisotropy |σ₁ − σ₂|.
+/// the tangent planes, with its principal values (confidence from their relative anisotropy).
 fn stress_guide(path: &Path) -> Result<(MeshData, Guide, Vec<Support>), String> {
     let scene = crate::scene::Scene::load(path).map_err(|e| e.to_string())?;
     if !scene.constraints.iter().any(|(c, _)| c == "equilibrium") {
@@ -268,7 +268,7 @@ fn stress_guide(path: &Path) -> Result<(MeshData, Guide, Vec<Support>), String> 
             .collect::<Vec<_>>(),
     )
     .map_err(|e| e.to_string())?;
-    let (mut directions, mut weights) = (Vec::new(), Vec::new());
+    let (mut directions, mut principal) = (Vec::new(), Vec::new());
     for (v, s) in out.stress.iter().enumerate() {
         let n = data.mesh.vertex_normal(&data.positions, v);
         let d = s.directions[0];
@@ -276,18 +276,19 @@ fn stress_guide(path: &Path) -> Result<(MeshData, Guide, Vec<Support>), String> 
         let t = DVec3::new(d.x, d.y, -(n.x * d.x + n.y * d.y) / n.z);
         let ok = n.z.abs() > 1e-2 && t.is_finite();
         directions.push(if ok { t.normalize() } else { DVec3::X });
-        weights.push(if ok {
-            (s.principal[0] - s.principal[1]).abs()
+        // A vertical tangent plane has no plan stress direction: isotropic, no confidence.
+        principal.push(if ok {
+            [s.principal[0], s.principal[1]]
         } else {
-            0.0
+            [0.0, 0.0]
         });
     }
     let supports = scene.supports.0.clone();
     Ok((
         data,
-        Guide::VertexField {
+        Guide::Principal {
             directions,
-            weights,
+            principal,
         },
         supports,
     ))

@@ -1,8 +1,9 @@
 //! The guide field on the working mesh: a direction and a confidence in [0, 1] per face.
+//! Every guide's confidence is finally multiplied by its coherence (see [`coherence`]): a
+//! direction the neighbourhood does not share is noise at the scale of a panel.
 
 use crate::RemeshError;
-use crate::field::FaceGuide;
-use crate::field::{FaceFrames, Ordered};
+use crate::field::{FaceFrames, FaceGuide, Ordered};
 use crate::prepare::Working;
 use glam::{DVec2, DVec3};
 use nervi_core::curvature::{face_curvatures, shape_operators};
@@ -23,6 +24,14 @@ pub enum Guide {
     VertexField {
         directions: Vec<DVec3>,
         weights: Vec<f64>,
+    },
+    /// Principal directions of a symmetric tensor field per input vertex (the direction of
+    /// the first value) and its two principal values, e.g. the stress estimate: confidence
+    /// from the relative anisotropy, as for curvature (an isotropic stress state has no
+    /// direction).
+    Principal {
+        directions: Vec<DVec3>,
+        principal: Vec<[f64; 2]>,
     },
     /// One direction and weight per input face.
     FaceField {
@@ -54,36 +63,41 @@ const COHERENCE_BALL: f64 = 2.5;
 pub fn face_guide(guide: &Guide, w: &Working, edge: f64) -> Result<FaceGuide, RemeshError> {
     let (m, p) = (&w.data.mesh, &w.data.positions);
     let nf = m.n_faces();
-    match guide {
-        Guide::None => Ok(FaceGuide {
-            direction: vec![DVec3::X; nf],
-            weight: vec![0.0; nf],
-        }),
+    // The raw guide, and the scale over which its directions must agree.
+    let (raw, scale) = match guide {
+        Guide::None => {
+            return Ok(FaceGuide {
+                direction: vec![DVec3::X; nf],
+                weight: vec![0.0; nf],
+            });
+        }
         Guide::Curvature { radius } => {
             let r = radius.unwrap_or(edge);
             let ops =
                 shape_operators(m, p, r).map_err(|e| RemeshError::BadSettings(e.to_string()))?;
             let curv = face_curvatures(m, p, &ops);
-            let mut scale: Vec<f64> = curv.iter().map(|c| c.k1.abs().max(c.k2.abs())).collect();
-            let floor = 1.0 / w.data.diagonal().max(f64::MIN_POSITIVE);
-            let k_flat = FLAT_FRACTION * percentile(&mut scale, 0.9).max(floor);
-            let direction: Vec<DVec3> = curv.iter().map(|c| c.d1).collect();
-            let anisotropic: Vec<f64> = curv
+            let values: Vec<[f64; 2]> = curv.iter().map(|c| [c.k1, c.k2]).collect();
+            let raw = FaceGuide {
+                direction: curv.iter().map(|c| c.d1).collect(),
+                weight: anisotropy_weights(&values, 1.0 / w.data.diagonal()),
+            };
+            (raw, r)
+        }
+        Guide::Principal {
+            directions,
+            principal,
+        } => {
+            check_lengths(directions, &vec![1.0; principal.len()], w.n_input, "vertex")?;
+            if let Some(i) = principal
                 .iter()
-                .map(|c| {
-                    let rel = c.anisotropy() / c.k1.abs().max(c.k2.abs()).max(k_flat);
-                    smoothstep(UMBILIC_LOW, UMBILIC_HIGH, rel)
-                })
-                .collect();
-            let coh = coherence(m, p, &direction, &anisotropic, COHERENCE_BALL * r);
-            Ok(FaceGuide {
-                direction,
-                weight: anisotropic
-                    .iter()
-                    .zip(&coh)
-                    .map(|(a, c)| a * smoothstep(COHERENCE_LOW, COHERENCE_HIGH, *c))
-                    .collect(),
-            })
+                .position(|v| !v.iter().all(|x| x.is_finite()))
+            {
+                return Err(RemeshError::BadGuide(format!(
+                    "principal values of vertex {i} are not finite"
+                )));
+            }
+            let weights = anisotropy_weights(principal, 0.0);
+            (vertex_field(w, directions, &weights, 1.0), edge)
         }
         Guide::FaceField {
             directions,
@@ -91,43 +105,76 @@ pub fn face_guide(guide: &Guide, w: &Working, edge: f64) -> Result<FaceGuide, Re
         } => {
             check_lengths(directions, weights, w.input_faces.len(), "face")?;
             let scale = weight_scale(weights);
-            Ok(FaceGuide {
+            let raw = FaceGuide {
                 direction: w.parent_face.iter().map(|&f| directions[f]).collect(),
                 weight: w
                     .parent_face
                     .iter()
                     .map(|&f| (weights[f] * scale).min(1.0))
                     .collect(),
-            })
+            };
+            (raw, edge)
         }
         Guide::VertexField {
             directions,
             weights,
         } => {
             check_lengths(directions, weights, w.n_input, "vertex")?;
-            let scale = weight_scale(weights);
-            // Average the input face's corner directions as 4th powers in each working face
-            // (a working face lies inside its input face).
-            let frames = FaceFrames::new(m, p);
-            let mut direction = Vec::with_capacity(nf);
-            let mut weight = Vec::with_capacity(nf);
-            for f in 0..nf {
-                let corners = w.input_faces[w.parent_face[f]].iter();
-                let mut sum = DVec2::ZERO;
-                let mut n = 0.0;
-                for &v in corners {
-                    let a = 4.0 * frames.angle(f, directions[v]);
-                    let wv = (weights[v] * scale).clamp(0.0, 1.0);
-                    sum += DVec2::new(a.cos(), a.sin()) * wv;
-                    n += 1.0;
-                }
-                direction.push(frames.vector(f, sum.y.atan2(sum.x) / 4.0));
-                // Disagreeing corner directions cancel: low confidence there.
-                weight.push((sum.length() / n).min(1.0));
-            }
-            Ok(FaceGuide { direction, weight })
+            (
+                vertex_field(w, directions, weights, weight_scale(weights)),
+                edge,
+            )
         }
-    }
+    };
+    let coh = coherence(m, p, &raw.direction, &raw.weight, COHERENCE_BALL * scale);
+    Ok(FaceGuide {
+        weight: raw
+            .weight
+            .iter()
+            .zip(&coh)
+            .map(|(a, c)| a * smoothstep(COHERENCE_LOW, COHERENCE_HIGH, *c))
+            .collect(),
+        direction: raw.direction,
+    })
+}
+
+/// Confidence from principal values [a, b]: the relative anisotropy |a − b| / max(|a|, |b|)
+/// ramped between `UMBILIC_LOW` and `UMBILIC_HIGH`, values below `FLAT_FRACTION` of the 90th
+/// percentile (and below `floor`) counting as flat.
+fn anisotropy_weights(values: &[[f64; 2]], floor: f64) -> Vec<f64> {
+    let mut scale: Vec<f64> = values.iter().map(|[a, b]| a.abs().max(b.abs())).collect();
+    let flat = FLAT_FRACTION * percentile(&mut scale, 0.9).max(floor);
+    values
+        .iter()
+        .map(|[a, b]| {
+            let rel = (a - b).abs() / a.abs().max(b.abs()).max(flat).max(f64::MIN_POSITIVE);
+            smoothstep(UMBILIC_LOW, UMBILIC_HIGH, rel)
+        })
+        .collect()
+}
+
+/// Per-vertex directions and weights (× `scale`, clamped to 1) on the working faces: the input
+/// face's corner directions averaged as 4th powers (a working face lies inside its input face),
+/// disagreeing corners cancelling to a low weight.
+fn vertex_field(w: &Working, directions: &[DVec3], weights: &[f64], scale: f64) -> FaceGuide {
+    let (m, p) = (&w.data.mesh, &w.data.positions);
+    let frames = FaceFrames::new(m, p);
+    let (direction, weight) = (0..m.n_faces())
+        .map(|f| {
+            let corners = &w.input_faces[w.parent_face[f]];
+            let mut sum = DVec2::ZERO;
+            for &v in corners {
+                let a = 4.0 * frames.angle(f, directions[v]);
+                let wv = (weights[v] * scale).clamp(0.0, 1.0);
+                sum += DVec2::new(a.cos(), a.sin()) * wv;
+            }
+            (
+                frames.vector(f, sum.y.atan2(sum.x) / 4.0),
+                (sum.length() / corners.len() as f64).min(1.0),
+            )
+        })
+        .unzip();
+    FaceGuide { direction, weight }
 }
 
 /// 0 below `lo`, 1 above `hi`, a C¹ ramp between.
@@ -289,6 +336,28 @@ mod tests {
         let dome = confident_share(0.06, 0.054);
         assert!(roof > 0.9, "roof {roof}");
         assert_eq!(dome, 0.0);
+    }
+
+    #[test]
+    fn principal_guide_trusts_only_anisotropic_tensors() {
+        let d = triangulate_quads(&quad_grid(8, 8, 8.0, 8.0));
+        let w = crate::prepare::working_mesh(&d, 1.0).unwrap();
+        let n = d.positions.len();
+        let guide = |principal: Vec<[f64; 2]>| Guide::Principal {
+            directions: vec![DVec3::X; n],
+            principal,
+        };
+        // Uniaxial (|σ₁ − σ₂| = max): full confidence; hydrostatic (σ₁ = σ₂): none.
+        let uniaxial = face_guide(&guide(vec![[-10.0, 0.0]; n]), &w, 1.0).unwrap();
+        assert!(uniaxial.weight.iter().all(|&x| (x - 1.0).abs() < 1e-12));
+        let hydrostatic = face_guide(&guide(vec![[-10.0, -9.0]; n]), &w, 1.0).unwrap();
+        assert!(hydrostatic.weight.iter().all(|&x| x == 0.0));
+        let mut bad = vec![[-10.0, 0.0]; n];
+        bad[3] = [f64::NAN, 0.0];
+        assert!(matches!(
+            face_guide(&guide(bad), &w, 1.0),
+            Err(RemeshError::BadGuide(m)) if m.contains("vertex 3")
+        ));
     }
 
     #[test]
