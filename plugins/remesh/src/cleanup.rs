@@ -7,11 +7,15 @@
 //!   way, best pairs first, when every resulting quad is convex with corners of at least 25°.
 //! - A lone odd face stays: it cannot become quads without a new vertex.
 //!
-//! Faces keep their orientation; the only new edges are diagonals inside former faces, and
-//! a diagonal that is already an edge elsewhere is never used, so a manifold input stays
-//! manifold.
+//! [`repair_parity`] goes further for those lone odd faces: it merges one with the quads along
+//! a short dual path to another odd face, or to a boundary edge that gets one new vertex, and
+//! cuts the (even) union into quads the same way.
+//!
+//! Faces keep their orientation; the only new edges are diagonals inside former faces (and the
+//! two halves of a boundary edge split by a new vertex), and a diagonal that is already an edge
+//! elsewhere is never used, so a manifold input stays manifold.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, VecDeque};
 use std::f64::consts::PI;
 
 use glam::DVec3;
@@ -26,6 +30,16 @@ const CONVEX_EPS: f64 = 1e-9;
 const NON_CONVEX_PENALTY: f64 = 4.0;
 /// Owner of a directed edge that appears in more than one face (invalid input): never merged.
 const AMBIGUOUS: usize = usize::MAX;
+/// How far past flat (180°) the corner at a vertex inserted on a boundary edge may bend in: the
+/// caller's boundary point may lie slightly inside a concave boundary.
+const INSERTED_REFLEX: f64 = 10.0 * PI / 180.0;
+/// A longer repair path must beat every simpler one of its odd face by more than this.
+const SHORTER_PATH_MARGIN: f64 = 5.0 * PI / 180.0;
+/// Scores closer than this rank as equal, so rounding does not decide between mirror images.
+const SCORE_QUANTUM: f64 = 1e-9;
+/// Partial dual paths explored from one odd face per round (bounds the search on large
+/// `max_path`; the breadth-first order keeps the shorter ones).
+const MAX_PARTIAL_PATHS: usize = 4096;
 
 /// Rewrites a polygon mesh's faces into (almost) only quads without moving or adding vertices.
 /// `positions`/`normals` per vertex (normals: unit surface normals, used for orientation/convexity
@@ -50,7 +64,11 @@ pub fn quadrangulate(
     } else {
         &[]
     };
-    let geo = Geometry { positions, normals };
+    let geo = Geometry {
+        positions,
+        normals,
+        extra: None,
+    };
     let mut work = Work::new(faces, positions.len());
     work.split_even_faces(&geo, max_degree);
     work.merge_odd_pairs(&geo);
@@ -61,23 +79,55 @@ pub fn quadrangulate(
 struct Geometry<'a> {
     positions: &'a [DVec3],
     normals: &'a [DVec3],
+    /// A vertex not yet inserted on a boundary edge, numbered `positions.len()`: its corner
+    /// may be flat, or reflex by up to [`INSERTED_REFLEX`].
+    extra: Option<Extra>,
+}
+
+/// Position and normal of a vertex a candidate would insert.
+#[derive(Clone, Copy)]
+struct Extra {
+    position: DVec3,
+    normal: DVec3,
 }
 
 impl Geometry<'_> {
+    fn is_extra(&self, v: usize) -> bool {
+        self.extra.is_some() && v == self.positions.len()
+    }
+
+    /// Position of `v`, NaN (a degenerate quad) if there is none.
+    fn position(&self, v: usize) -> DVec3 {
+        match (self.positions.get(v), self.extra) {
+            (Some(&p), _) => p,
+            (None, Some(e)) if self.is_extra(v) => e.position,
+            _ => DVec3::NAN,
+        }
+    }
+
+    /// Normal of `v` where normals are given, NaN (ignored) if there is none.
+    fn normal(&self, v: usize) -> DVec3 {
+        match (self.normals.get(v), self.extra) {
+            (Some(&n), _) => n,
+            (None, Some(e)) if self.is_extra(v) => e.normal,
+            _ => DVec3::NAN,
+        }
+    }
+
     /// The tangent-plane normal of a small polygon: the mean vertex normal, or the polygon's
     /// own (Newell) normal where normals are missing or cancel out.
     fn plane_normal(&self, verts: &[usize]) -> Option<DVec3> {
         if !self.normals.is_empty() {
-            let sum: DVec3 = verts.iter().map(|&v| self.normals[v]).sum();
+            let sum: DVec3 = verts.iter().map(|&v| self.normal(v)).sum();
             if sum.is_finite() && sum.length() > 1e-6 {
                 return Some(sum.normalize());
             }
         }
-        let centre = verts.iter().map(|&v| self.positions[v]).sum::<DVec3>() / verts.len() as f64;
+        let centre = verts.iter().map(|&v| self.position(v)).sum::<DVec3>() / verts.len() as f64;
         let newell: DVec3 = (0..verts.len())
             .map(|k| {
-                let a = self.positions[verts[k]] - centre;
-                let b = self.positions[verts[(k + 1) % verts.len()]] - centre;
+                let a = self.position(verts[k]) - centre;
+                let b = self.position(verts[(k + 1) % verts.len()]) - centre;
                 a.cross(b)
             })
             .sum();
@@ -86,12 +136,13 @@ impl Geometry<'_> {
     }
 
     /// Quality of the quad `q` (CCW): its smallest corner angle (radians) when convex in its
-    /// tangent plane, that minus [`NON_CONVEX_PENALTY`] when not, −∞ when degenerate.
+    /// tangent plane, that minus [`NON_CONVEX_PENALTY`] when not, −∞ when degenerate. The corner
+    /// at the [`Extra`] vertex counts as convex up to [`INSERTED_REFLEX`] past flat.
     fn quad_score(&self, q: [usize; 4]) -> f64 {
         let Some(n) = self.plane_normal(&q) else {
             return f64::NEG_INFINITY;
         };
-        let p = q.map(|v| self.positions[v]);
+        let p = q.map(|v| self.position(v));
         let mut min_angle = PI;
         let mut convex = true;
         for c in 0..4 {
@@ -103,7 +154,12 @@ impl Geometry<'_> {
                 return f64::NEG_INFINITY;
             }
             let cross = e0.cross(e1);
-            convex &= cross.dot(n) > CONVEX_EPS * scale;
+            let limit = if self.is_extra(q[c]) {
+                -INSERTED_REFLEX.sin()
+            } else {
+                CONVEX_EPS
+            };
+            convex &= cross.dot(n) > limit * scale;
             // Interior angle between the sides leaving the corner, as the metrics measure it.
             min_angle = min_angle.min(cross.length().atan2(-e0.dot(e1)));
         }
@@ -343,10 +399,13 @@ struct Candidate {
 
 /// `a` ∋ u→v and `b` ∋ v→u glued along that edge and without it: `a` from v round to u, then
 /// `b` from u round to just before v. `None` if a vertex would appear twice (the faces share
-/// more than that edge).
+/// more than that edge) or the edge is missing.
 fn merged_polygon(a: &[usize], b: &[usize], (u, v): (usize, usize)) -> Option<Vec<usize>> {
     let ia = a.iter().position(|&x| x == v)?;
     let ib = b.iter().position(|&x| x == u)?;
+    if a[(ia + a.len() - 1) % a.len()] != u || b[(ib + b.len() - 1) % b.len()] != v {
+        return None;
+    }
     let poly: Vec<usize> = (0..a.len())
         .map(|k| a[(ia + k) % a.len()])
         .chain((1..b.len() - 1).map(|k| b[(ib + k) % b.len()]))
@@ -354,6 +413,333 @@ fn merged_polygon(a: &[usize], b: &[usize], (u, v): (usize, usize)) -> Option<Ve
     let mut sorted = poly.clone();
     sorted.sort_unstable();
     sorted.windows(2).all(|w| w[0] != w[1]).then_some(poly)
+}
+
+/// What parity repair did: the faces, and the vertices it inserted on boundary edges.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Repaired {
+    pub faces: Vec<Vec<usize>>,
+    /// In insertion order; vertex ids run on from the input's vertex count.
+    pub inserted: Vec<Inserted>,
+}
+
+/// A vertex inserted on a boundary edge.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Inserted {
+    pub vertex: usize,
+    /// The boundary edge it splits, endpoints in face order (`edge[0]`, vertex, `edge[1]`).
+    pub edge: [usize; 2],
+}
+
+/// Makes odd faces even by merging each with the faces along a short dual path (through at most
+/// `max_path` quads) to another odd face or to a boundary edge allowed by `boundary_ok(a, b)` (the
+/// edge's endpoints, as in the face), then splitting the merged polygon into quads. New vertices
+/// on boundary edges are appended to `positions`/`normals` at `boundary_point(a, b)` (the caller
+/// projects onto its input boundary) with the normal of the edge's endpoints averaged.
+///
+/// First runs [`quadrangulate`] (with no degree limit: even faces split only where the split is
+/// good). Then, in rounds until nothing changes, every dual path from a lone odd face through
+/// quads (shared edges with one face each side) to another odd face, or to a boundary edge (one
+/// face) of a quad or of the odd face itself, is a candidate when the union of its faces is a
+/// simple polygon whose best split (see [`quadrangulate`]) is good: every quad convex with corners
+/// ≥ 25°. A vertex inserted on a boundary edge may have a flat corner (or one reflex by at most
+/// 10°). Candidates are applied best first, each face in one merge per round.
+///
+/// A candidate's length is its number of quads, plus one for an inserted vertex. For each odd
+/// face, a candidate loses to a shorter one (or to one as long without a new vertex) whose score is
+/// within 5°; one that joins two odd faces is dropped only when it loses at both ends.
+///
+/// `boundary_point` is called only for candidates being weighed, once per edge; `boundary_ok` and
+/// `boundary_point` only see input vertices (an edge touching a new vertex is never split again).
+/// Normals that do not match the positions in length are ignored and not extended. Faces with
+/// repeated or out-of-range vertices are left alone; with an out-of-range vertex anywhere, no
+/// vertex is inserted (its id could be taken). Face order is kept (a merge takes the place of
+/// its first face).
+pub fn repair_parity(
+    positions: &mut Vec<DVec3>,
+    normals: &mut Vec<DVec3>,
+    faces: Vec<Vec<usize>>,
+    max_path: usize,
+    boundary_ok: &dyn Fn(usize, usize) -> bool,
+    boundary_point: &dyn Fn(usize, usize) -> DVec3,
+) -> Repaired {
+    let n_input = positions.len();
+    let in_range = faces.iter().flatten().all(|&v| v < n_input);
+    let mut repair = Repair {
+        boundary_ok,
+        boundary_point,
+        points: HashMap::new(),
+        n_input: if in_range { n_input } else { 0 },
+        max_path,
+        with_normals: normals.len() == n_input,
+    };
+    let mut faces = quadrangulate(positions, normals, faces, usize::MAX);
+    let mut inserted = Vec::new();
+    loop {
+        let mut work = Work::new(faces, positions.len());
+        let changed = repair.round(&mut work, positions, normals, &mut inserted);
+        faces = work.slots.into_iter().flatten().collect();
+        if !changed {
+            return Repaired { faces, inserted };
+        }
+    }
+}
+
+/// The settings and per-edge boundary points of one [`repair_parity`] call.
+struct Repair<'a> {
+    boundary_ok: &'a dyn Fn(usize, usize) -> bool,
+    boundary_point: &'a dyn Fn(usize, usize) -> DVec3,
+    /// `boundary_point` per directed edge asked so far. Only looked up, never iterated.
+    points: HashMap<(usize, usize), DVec3>,
+    /// Edges with both ends below this may get a vertex (0: none may).
+    n_input: usize,
+    max_path: usize,
+    with_normals: bool,
+}
+
+/// A merge along a dual path, ranked by the worst quad of its split.
+struct PathCandidate {
+    score: f64,
+    /// Slots in path order: the odd face, the quads, then for an odd end the other odd face.
+    path: Vec<usize>,
+    /// Union of the path's faces, without the new vertex.
+    poly: Vec<usize>,
+    /// Boundary edge (as in its face) that gets a new vertex; `None` for an odd end.
+    boundary: Option<(usize, usize)>,
+}
+
+impl PathCandidate {
+    /// (length, new vertices): lexicographically smaller is simpler.
+    fn rank(&self) -> (usize, usize) {
+        match self.boundary {
+            Some(_) => (self.path.len(), 1),
+            None => (self.path.len() - 2, 0),
+        }
+    }
+
+    /// The odd faces this merge makes even.
+    fn ends(&self) -> Vec<usize> {
+        match self.boundary {
+            Some(_) => vec![self.path[0]],
+            None => vec![self.path[0], self.path[self.path.len() - 1]],
+        }
+    }
+}
+
+impl Repair<'_> {
+    /// One round: all candidates, then the best that fit together. Whether anything changed.
+    fn round(
+        &mut self,
+        work: &mut Work,
+        positions: &mut Vec<DVec3>,
+        normals: &mut Vec<DVec3>,
+        inserted: &mut Vec<Inserted>,
+    ) -> bool {
+        let mut candidates = Vec::new();
+        for s in (0..work.slots.len()).filter(|&s| work.odd[s]) {
+            self.search(work, positions, normals, s, &mut candidates);
+        }
+        let mut candidates = prefer_simple(candidates, work.slots.len());
+        let level = |c: &PathCandidate| (c.score / SCORE_QUANTUM).floor();
+        candidates.sort_by(|a, b| {
+            level(b)
+                .total_cmp(&level(a))
+                .then(a.rank().cmp(&b.rank()))
+                .then(a.path.cmp(&b.path))
+                .then(a.boundary.cmp(&b.boundary))
+        });
+        let mut used = vec![false; work.slots.len()];
+        let mut changed = false;
+        for c in candidates {
+            if c.path.iter().any(|&s| used[s]) {
+                continue;
+            }
+            // Earlier merges of this round add diagonals, which may forbid or worsen this split.
+            let Some((poly, split)) = self.evaluate(work, positions, normals, &c.poly, c.boundary)
+            else {
+                continue;
+            };
+            if split.score < c.score {
+                continue;
+            }
+            if let Some((a, b)) = c.boundary {
+                let extra = self.extra(normals, (a, b));
+                inserted.push(Inserted {
+                    vertex: positions.len(),
+                    edge: [a, b],
+                });
+                positions.push(extra.position);
+                if self.with_normals {
+                    normals.push(extra.normal);
+                }
+            }
+            let into = c.path.iter().copied().min().unwrap_or_default();
+            work.replace(&c.path, into, split.faces(&poly));
+            for &s in &c.path {
+                used[s] = true;
+            }
+            changed = true;
+        }
+        changed
+    }
+
+    /// Breadth-first over simple dual paths from the odd face in `start`: every good candidate.
+    fn search(
+        &mut self,
+        work: &Work,
+        positions: &[DVec3],
+        normals: &[DVec3],
+        start: usize,
+        out: &mut Vec<PathCandidate>,
+    ) {
+        let n_vertices = positions.len();
+        let Some(first) = work.slots[start].first() else {
+            return;
+        };
+        let mut queue = VecDeque::from([(vec![start], first.clone())]);
+        let mut partial = 1;
+        while let Some((path, poly)) = queue.pop_front() {
+            let h = path[path.len() - 1];
+            let face = &work.slots[h][0];
+            for (a, b) in directed_edges(face) {
+                if !self.is_open(work, h, (a, b)) {
+                    continue;
+                }
+                if let Some((_, split)) =
+                    self.evaluate(work, positions, normals, &poly, Some((a, b)))
+                {
+                    out.push(PathCandidate {
+                        score: split.score,
+                        path: path.clone(),
+                        poly: poly.clone(),
+                        boundary: Some((a, b)),
+                    });
+                }
+            }
+            let quads = path.len() - 1;
+            for (u, v) in directed_edges(face) {
+                let Some(&g) = work.owner.get(&(v, u)) else {
+                    continue;
+                };
+                if g == AMBIGUOUS || work.owner.get(&(u, v)) != Some(&h) || path.contains(&g) {
+                    continue;
+                }
+                let Some(next) = work.slots[g].first() else {
+                    continue;
+                };
+                // Each odd–odd path is found from its lower end only.
+                let end = work.odd[g] && g > start;
+                let step = !work.odd[g]
+                    && quads < self.max_path
+                    && partial < MAX_PARTIAL_PATHS
+                    && work.slots[g].len() == 1
+                    && next.len() == 4
+                    && is_valid(next, n_vertices);
+                if !end && !step {
+                    continue;
+                }
+                let Some(merged) = merged_polygon(&poly, next, (u, v)) else {
+                    continue;
+                };
+                let mut longer = path.clone();
+                longer.push(g);
+                if step {
+                    partial += 1;
+                    queue.push_back((longer, merged));
+                } else if let Some((_, split)) =
+                    self.evaluate(work, positions, normals, &merged, None)
+                {
+                    out.push(PathCandidate {
+                        score: split.score,
+                        path: longer,
+                        poly: merged,
+                        boundary: None,
+                    });
+                }
+            }
+        }
+    }
+
+    /// `a → b` is the edge of the face in slot `s` alone, of input vertices, allowed a vertex.
+    fn is_open(&self, work: &Work, s: usize, (a, b): (usize, usize)) -> bool {
+        a < self.n_input
+            && b < self.n_input
+            && work.owner.get(&(a, b)) == Some(&s)
+            && !work.owner.contains_key(&(b, a))
+            && (self.boundary_ok)(a, b)
+    }
+
+    /// The vertex that would go on boundary edge `a → b` (asks `boundary_point` once per edge).
+    fn extra(&mut self, normals: &[DVec3], (a, b): (usize, usize)) -> Extra {
+        let point = self.boundary_point;
+        let position = *self.points.entry((a, b)).or_insert_with(|| point(a, b));
+        let normal = if self.with_normals {
+            let (na, nb) = (normals[a], normals[b]);
+            (na + nb).try_normalize().unwrap_or(na)
+        } else {
+            DVec3::NAN
+        };
+        Extra { position, normal }
+    }
+
+    /// `poly`, with a new vertex (id `positions.len()`) on its side `a → b` for a boundary end,
+    /// and its best split, when that split is good.
+    fn evaluate(
+        &mut self,
+        work: &Work,
+        positions: &[DVec3],
+        normals: &[DVec3],
+        poly: &[usize],
+        boundary: Option<(usize, usize)>,
+    ) -> Option<(Vec<usize>, Split)> {
+        let mut poly = poly.to_vec();
+        let mut extra = None;
+        if let Some((a, b)) = boundary {
+            let n = poly.len();
+            let i = (0..n).find(|&i| poly[i] == a && poly[(i + 1) % n] == b)?;
+            poly.insert(i + 1, positions.len());
+            extra = Some(self.extra(normals, (a, b)));
+        }
+        let geo = Geometry {
+            positions,
+            normals: if self.with_normals { normals } else { &[] },
+            extra,
+        };
+        let split = best_split(&poly, &geo, |a, b| work.has_edge(a, b))?;
+        split.is_good().then_some((poly, split))
+    }
+}
+
+/// Drops each candidate that, at every odd face it repairs, has a simpler rival (smaller
+/// [`PathCandidate::rank`]) scoring at least its score minus [`SHORTER_PATH_MARGIN`].
+fn prefer_simple(candidates: Vec<PathCandidate>, n_slots: usize) -> Vec<PathCandidate> {
+    let mut by_end: Vec<Vec<usize>> = vec![Vec::new(); n_slots];
+    for (i, c) in candidates.iter().enumerate() {
+        for e in c.ends() {
+            by_end[e].push(i);
+        }
+    }
+    let mut beaten = vec![0; candidates.len()];
+    for list in &mut by_end {
+        list.sort_by_key(|&i| candidates[i].rank());
+        let mut best_simpler = f64::NEG_INFINITY;
+        for group in list.chunk_by(|&i, &j| candidates[i].rank() == candidates[j].rank()) {
+            for &i in group {
+                if best_simpler >= candidates[i].score - SHORTER_PATH_MARGIN {
+                    beaten[i] += 1;
+                }
+            }
+            for &i in group {
+                best_simpler = best_simpler.max(candidates[i].score);
+            }
+        }
+    }
+    candidates
+        .into_iter()
+        .zip(beaten)
+        .filter(|(c, beaten)| *beaten < c.ends().len())
+        .map(|(c, _)| c)
+        .collect()
 }
 
 /// Directed edges `face[k] → face[k+1]`.
@@ -742,5 +1128,366 @@ mod tests {
         let a = quadrangulate(&p, &up(p.len()), faces.clone(), 12);
         let b = quadrangulate(&p, &up(p.len()), faces, 12);
         assert_eq!(a, b);
+    }
+
+    // ---- repair_parity ----
+
+    /// `boundary_point` as edge midpoints of `p`, recording every edge it is asked for.
+    fn midpoints<'a>(
+        p: &'a [DVec3],
+        asked: &'a std::cell::RefCell<Vec<(usize, usize)>>,
+    ) -> impl Fn(usize, usize) -> DVec3 + 'a {
+        move |a, b| {
+            asked.borrow_mut().push((a, b));
+            (p[a] + p[b]) / 2.0
+        }
+    }
+
+    fn asked_once(asked: &std::cell::RefCell<Vec<(usize, usize)>>) -> bool {
+        let mut edges = asked.borrow().clone();
+        let n = edges.len();
+        edges.sort_unstable();
+        edges.dedup();
+        edges.len() == n
+    }
+
+    fn all_ok(_: usize, _: usize) -> bool {
+        true
+    }
+
+    fn none_ok(_: usize, _: usize) -> bool {
+        false
+    }
+
+    /// 4 × 4 unit grid (vertex i + 5j at (i − 2, j − 2)) with an equilateral triangle hung below
+    /// the bottom side 1–2 of cell 1; vertex 25 is its apex.
+    fn grid_with_hanging_triangle() -> (Vec<DVec3>, Vec<Vec<usize>>) {
+        let d = quad_grid(4, 4, 4.0, 4.0);
+        let mut p = d.positions.clone();
+        let mut faces: Vec<Vec<usize>> = d.mesh.faces().map(|f| f.to_vec()).collect();
+        assert_eq!(
+            (p[1], p[2]),
+            (DVec3::new(-1.0, -2.0, 0.0), DVec3::ZERO.with_y(-2.0))
+        );
+        p.push(DVec3::new(-0.5, -2.0 - 0.75f64.sqrt(), 0.0));
+        faces.push(vec![2, 1, 25]);
+        MeshData::new(p.clone(), &faces).expect("valid test mesh");
+        (p, faces)
+    }
+
+    #[test]
+    fn boundary_triangle_becomes_a_quad_with_one_new_vertex() {
+        let (mut p, faces) = grid_with_hanging_triangle();
+        let base = p.clone();
+        let asked = std::cell::RefCell::new(Vec::new());
+        let mut n = up(p.len());
+        let before = vector_area(&p, &faces);
+        let out = repair_parity(
+            &mut p,
+            &mut n,
+            faces.clone(),
+            3,
+            &all_ok,
+            &midpoints(&base, &asked),
+        );
+        // One vertex, 26, on one of the triangle's two boundary sides, at the side's midpoint.
+        assert_eq!(out.inserted.len(), 1);
+        let Inserted {
+            vertex,
+            edge: [a, b],
+        } = out.inserted[0];
+        assert_eq!(vertex, 26);
+        assert!([[1, 25], [25, 2]].contains(&[a, b]), "{a} {b}");
+        assert_eq!((p.len(), n.len()), (27, 27));
+        assert_eq!(p[26], (base[a] + base[b]) / 2.0);
+        assert_eq!(n[26], DVec3::Z);
+        // The grid is untouched; the triangle is now the quad with 26 between a and b.
+        assert_eq!(out.faces.len(), 17);
+        assert_eq!(out.faces[..16], faces[..16]);
+        let mut quad = vec![2, 1, 25];
+        let at = quad.iter().position(|&v| v == a).unwrap() + 1;
+        quad.insert(at, 26);
+        assert_eq!(canonical(&out.faces[16]), canonical(&quad));
+        assert!((min_angle_deg(&p, &out.faces[16]) - 60.0).abs() < 1e-9);
+        let after = vector_area(&p, &out.faces);
+        assert!((after - before).length() < 1e-12 * before.length());
+        assert!((after.z - 16.0 - 0.75f64.sqrt() / 2.0).abs() < 1e-12);
+        // Only edges under evaluation were asked for, each once.
+        assert!(asked_once(&asked));
+        assert!(asked.borrow().contains(&(a, b)));
+        MeshData::new(p, &out.faces).expect("manifold, consistently oriented, no isolated vertex");
+    }
+
+    #[test]
+    fn boundary_triangle_stays_where_no_boundary_edge_is_allowed() {
+        let (mut p, faces) = grid_with_hanging_triangle();
+        let base = p.clone();
+        let asked = std::cell::RefCell::new(Vec::new());
+        let mut n = up(p.len());
+        let out = repair_parity(
+            &mut p,
+            &mut n,
+            faces.clone(),
+            3,
+            &none_ok,
+            &midpoints(&base, &asked),
+        );
+        assert_eq!(out.faces, faces);
+        assert!(out.inserted.is_empty());
+        assert_eq!((p.len(), n.len()), (26, 26));
+        assert!(asked.borrow().is_empty(), "boundary_point never asked");
+    }
+
+    /// Triangle, quad, triangle in a row, `h` high: (0,0) (1,0) (2,0) below, (1,h) (2,h) (3,h)
+    /// above; together a hexagon cut by two parallelograms' worth of quads.
+    fn tri_quad_tri(h: f64) -> (Vec<DVec3>, Vec<Vec<usize>>) {
+        let p = xy(&[
+            [0.0, 0.0],
+            [1.0, 0.0],
+            [2.0, 0.0],
+            [1.0, h],
+            [2.0, h],
+            [3.0, h],
+        ]);
+        let faces = vec![vec![0, 1, 3], vec![1, 2, 4, 3], vec![2, 5, 4]];
+        MeshData::new(p.clone(), &faces).expect("valid test mesh");
+        (p, faces)
+    }
+
+    #[test]
+    fn triangles_one_quad_apart_become_two_quads() {
+        for ok in [all_ok as fn(usize, usize) -> bool, none_ok] {
+            let (mut p, faces) = tri_quad_tri(1.0);
+            let base = p.clone();
+            let asked = std::cell::RefCell::new(Vec::new());
+            let mut n = up(p.len());
+            let before = vector_area(&p, &faces);
+            let out = repair_parity(&mut p, &mut n, faces, 3, &ok, &midpoints(&base, &asked));
+            // The triangles' own boundary sides would give 45° quads too, but with a new vertex
+            // each: the merge through the quad is as good and simpler.
+            assert!(out.inserted.is_empty());
+            assert_eq!(p.len(), 6);
+            assert_eq!(
+                canonical_set(&out.faces),
+                vec![vec![0, 1, 4, 3], vec![1, 2, 5, 4]]
+            );
+            let after = vector_area(&p, &out.faces);
+            assert!((after - before).length() < 1e-12 * before.length());
+            assert!((after.z - 2.0).abs() < 1e-12);
+            for f in &out.faces {
+                assert!((min_angle_deg(&p, f) - 45.0).abs() < 1e-9);
+            }
+            assert!(asked_once(&asked));
+            MeshData::new(p, &out.faces).expect("manifold, consistently oriented");
+        }
+    }
+
+    #[test]
+    fn pentagon_merges_through_a_quad_to_the_boundary() {
+        // Unit square 0 1 2 3, pentagon on its top; only the bottom side y = 0 is boundary the
+        // caller allows a vertex on.
+        let mut p = xy(&[
+            [0.0, 0.0],
+            [1.0, 0.0],
+            [1.0, 1.0],
+            [0.0, 1.0],
+            [1.0, 2.0],
+            [0.5, 2.5],
+            [0.0, 2.0],
+        ]);
+        let faces = vec![vec![0, 1, 2, 3], vec![3, 2, 4, 5, 6]];
+        let base = p.clone();
+        let bottom = |a: usize, b: usize| base[a].y == 0.0 && base[b].y == 0.0;
+        let asked = std::cell::RefCell::new(Vec::new());
+        let mut n = up(p.len());
+        let out = repair_parity(&mut p, &mut n, faces, 1, &bottom, &midpoints(&base, &asked));
+        assert_eq!(
+            out.inserted,
+            vec![Inserted {
+                vertex: 7,
+                edge: [0, 1]
+            }]
+        );
+        assert_eq!(p[7], DVec3::new(0.5, 0.0, 0.0));
+        assert_eq!(out.faces.len(), 3);
+        assert!(out.faces.iter().all(|f| f.len() == 4 && area(&p, f) > 0.0));
+        let total: f64 = out.faces.iter().map(|f| area(&p, f)).sum();
+        assert!((total - 2.25).abs() < 1e-12, "{total}");
+        assert!(out.faces.iter().all(|f| min_angle_deg(&p, f) >= 25.0));
+        // The removed edge 2–3 is no diagonal.
+        assert!(!has_undirected(&out.faces, 2, 3));
+        assert_eq!(*asked.borrow(), vec![(0, 1)]);
+        MeshData::new(p, &out.faces).expect("manifold, consistently oriented");
+    }
+
+    #[test]
+    fn repair_with_bad_quads_is_rejected() {
+        // 0.3 high: every triangle corner at the ends is 16.7°, so is any quad keeping it.
+        let (mut p, faces) = tri_quad_tri(0.3);
+        let base = p.clone();
+        let asked = std::cell::RefCell::new(Vec::new());
+        let mut n = up(p.len());
+        let out = repair_parity(
+            &mut p,
+            &mut n,
+            faces.clone(),
+            3,
+            &all_ok,
+            &midpoints(&base, &asked),
+        );
+        assert_eq!(out.faces, faces);
+        assert!(out.inserted.is_empty());
+        assert_eq!((p.len(), n.len()), (6, 6));
+        assert!(
+            !asked.borrow().is_empty(),
+            "boundary candidates were weighed"
+        );
+        assert!(asked_once(&asked));
+    }
+
+    /// The noisy dome with strips `tri quad quad tri` (three cells) in interior rows,
+    /// `tri quad tri` (two cells) on the bottom row, and a triangle (apex: the last vertex) hung
+    /// off the top side: lone odd faces, none adjacent.
+    fn dome_with_lone_odd_faces() -> (Vec<DVec3>, Vec<DVec3>, Vec<Vec<usize>>, Vec<bool>) {
+        use nervi_core::mesh::primitives::noisy_quad_dome;
+        let d = noisy_quad_dome(12, 10.0, 7);
+        let normals: Vec<DVec3> = (0..d.positions.len())
+            .map(|v| d.mesh.vertex_normal(&d.positions, v))
+            .collect();
+        let mut on_boundary: Vec<bool> = (0..d.positions.len())
+            .map(|v| d.mesh.is_boundary_vertex(v))
+            .collect();
+        let cell = |i: usize, j: usize| d.mesh.face(i + 12 * j).to_vec();
+        let mut faces = Vec::new();
+        for j in 0..12 {
+            let mut i = 0;
+            while i < 12 {
+                let three = [2, 5, 8].contains(&j) && [1, 6].contains(&i);
+                let two = j == 0 && [2, 7].contains(&i);
+                if three {
+                    let (q, m) = (cell(i, j), cell(i + 2, j));
+                    let (b1, b2, t1, t2) = (q[1], m[0], q[2], m[3]);
+                    faces.extend([
+                        vec![q[0], b1, q[3]],
+                        vec![b1, b2, t1, q[3]],
+                        vec![b2, m[1], t2, t1],
+                        vec![m[1], m[2], t2],
+                    ]);
+                    i += 3;
+                } else if two {
+                    let (q, m) = (cell(i, j), cell(i + 1, j));
+                    faces.extend([
+                        vec![q[0], q[1], q[3]],
+                        vec![q[1], m[1], q[2], q[3]],
+                        vec![m[1], m[2], q[2]],
+                    ]);
+                    i += 2;
+                } else {
+                    faces.push(cell(i, j));
+                    i += 1;
+                }
+            }
+        }
+        let (mut positions, mut normals) = (d.positions.clone(), normals);
+        let top = cell(5, 11);
+        let (t1, t0) = (positions[top[2]], positions[top[3]]);
+        faces.push(vec![top[3], top[2], positions.len()]);
+        positions.push((t0 + t1) / 2.0 + 0.7 * (t1 - t0).length() * DVec3::Y);
+        normals.push(normals[top[2]]);
+        on_boundary.push(true);
+        MeshData::new(positions.clone(), &faces).expect("valid test mesh");
+        (positions, normals, faces, on_boundary)
+    }
+
+    #[test]
+    fn dome_with_lone_odd_faces_becomes_quads() {
+        let (mut p, mut n, faces, on_boundary) = dome_with_lone_odd_faces();
+        let odd_before = faces.iter().filter(|f| f.len() % 2 == 1).count();
+        assert_eq!(odd_before, 17);
+        let base = p.clone();
+        let asked = std::cell::RefCell::new(Vec::new());
+        let ok = |a: usize, b: usize| on_boundary[a] && on_boundary[b];
+        let before = vector_area(&p, &faces);
+        let out = repair_parity(
+            &mut p,
+            &mut n,
+            faces.clone(),
+            3,
+            &ok,
+            &midpoints(&base, &asked),
+        );
+        assert!(
+            out.faces.iter().all(|f| f.len() == 4),
+            "every odd face repaired"
+        );
+        assert_eq!(out.faces.len(), 145);
+        // Only the hung triangle takes a new vertex, on one of its sides to its apex; the strips
+        // on the bottom row merge through their quad instead.
+        let apex = base.len() - 1;
+        assert_eq!(out.inserted.len(), 1);
+        assert!(out.inserted[0].edge.contains(&apex));
+        assert_eq!(p.len(), base.len() + out.inserted.len());
+        assert_eq!(n.len(), p.len());
+        let after = vector_area(&p, &out.faces);
+        assert!((after - before).length() < 1e-12 * before.length());
+        let old = canonical_set(&faces);
+        for f in out
+            .faces
+            .iter()
+            .filter(|f| old.binary_search(&canonical(f)).is_err())
+        {
+            assert!(min_angle_deg(&p, f) >= 25.0 - 1e-9);
+        }
+        assert!(asked_once(&asked));
+        MeshData::new(p, &out.faces).expect("manifold, consistently oriented");
+    }
+
+    #[test]
+    fn repair_is_deterministic() {
+        let run = || {
+            let (mut p, mut n, faces, on_boundary) = dome_with_lone_odd_faces();
+            let base = p.clone();
+            let asked = std::cell::RefCell::new(Vec::new());
+            let ok = |a: usize, b: usize| on_boundary[a] && on_boundary[b];
+            let out = repair_parity(&mut p, &mut n, faces, 3, &ok, &midpoints(&base, &asked));
+            (out, p, n, asked.into_inner())
+        };
+        assert_eq!(run(), run());
+    }
+
+    #[test]
+    fn repair_leaves_odd_input_alone() {
+        let (mut p, mut n) = (Vec::new(), Vec::new());
+        let out = repair_parity(&mut p, &mut n, Vec::new(), 3, &all_ok, &|_, _| DVec3::ZERO);
+        assert!(out.faces.is_empty() && out.inserted.is_empty());
+        // A non-finite boundary point makes a degenerate quad: rejected.
+        let (mut p, faces) = grid_with_hanging_triangle();
+        let base = p.clone();
+        let mut n = up(p.len());
+        let out = repair_parity(&mut p, &mut n, faces.clone(), 0, &all_ok, &|_, _| {
+            DVec3::NAN
+        });
+        assert_eq!((&out.faces, p.len(), n.len()), (&faces, 26, 26));
+        // An out-of-range vertex anywhere: that face stays, and no vertex is inserted.
+        let mut bad = faces.clone();
+        bad.push(vec![0, 30, 4]);
+        let asked = std::cell::RefCell::new(Vec::new());
+        let mut p = base.clone();
+        let out = repair_parity(
+            &mut p,
+            &mut n,
+            bad.clone(),
+            3,
+            &all_ok,
+            &midpoints(&base, &asked),
+        );
+        assert_eq!((out.faces, p.len()), (bad, 26));
+        assert!(asked.borrow().is_empty());
+        // Missing normals: positions grow, normals are left as they are.
+        let mut p = base.clone();
+        let mut n = Vec::new();
+        let out = repair_parity(&mut p, &mut n, faces, 0, &all_ok, &midpoints(&base, &asked));
+        assert_eq!((out.inserted.len(), p.len(), n.len()), (1, 27, 0));
+        MeshData::new(p, &out.faces).expect("manifold, consistently oriented");
     }
 }

@@ -380,6 +380,44 @@ pub fn compact(ex: Extracted) -> Result<Extracted, RemeshError> {
 /// opposite edge, where the lattice put three points on one line.
 const SLIVER_ANGLE_DEG: f64 = 150.0;
 
+/// Removes interior vertices of valence 2 (two faces folded over each other, where the
+/// lattice put a point inside a cell): the vertex leaves both faces, and faces left with
+/// fewer than three vertices go.
+pub fn remove_valence_two(faces: Vec<Vec<usize>>) -> Vec<Vec<usize>> {
+    let mut around: HashMap<usize, Vec<usize>> = HashMap::new();
+    for (f, face) in faces.iter().enumerate() {
+        for &v in face {
+            around.entry(v).or_default().push(f);
+        }
+    }
+    // v between x and y in one face and between y and x in the other: interior, valence 2.
+    let neighbours = |face: &[usize], v: usize| {
+        let k = face.len();
+        let i = face.iter().position(|&u| u == v).unwrap_or(0);
+        (face[(i + k - 1) % k], face[(i + 1) % k])
+    };
+    let mut drop: HashSet<usize> = HashSet::new();
+    for (&v, fs) in &around {
+        if let [f, g] = fs[..]
+            && neighbours(&faces[f], v) == {
+                let (x, y) = neighbours(&faces[g], v);
+                (y, x)
+            }
+        {
+            drop.insert(v);
+        }
+    }
+    faces
+        .into_iter()
+        .map(|f| {
+            f.into_iter()
+                .filter(|v| !drop.contains(v))
+                .collect::<Vec<_>>()
+        })
+        .filter(|f| f.len() >= 3)
+        .collect()
+}
+
 /// Removes sliver triangles by moving their apex into the face across the long edge (that
 /// face gains a vertex, the sliver disappears; the cleanup then repairs the parity).
 pub fn remove_slivers(positions: &[DVec3], mut faces: Vec<Vec<usize>>) -> Vec<Vec<usize>> {
@@ -427,5 +465,40 @@ pub fn remove_slivers(positions: &[DVec3], mut faces: Vec<Vec<usize>>) -> Vec<Ve
             .filter(|(_, r)| !r)
             .map(|(f, _)| f)
             .collect();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn valence_two_vertex_leaves_its_two_faces() {
+        // Vertex 4 inside the square 0 1 2 3, in only two faces folded around it.
+        let faces = vec![vec![0, 1, 2, 4], vec![2, 3, 0, 4], vec![1, 5, 2]];
+        let out = remove_valence_two(faces);
+        assert_eq!(out, vec![vec![0, 1, 2], vec![2, 3, 0], vec![1, 5, 2]]);
+        // A boundary vertex of valence 2 (a corner) stays.
+        let corner = vec![vec![0, 1, 2, 3], vec![1, 4, 5, 2]];
+        assert_eq!(remove_valence_two(corner.clone()), corner);
+    }
+
+    #[test]
+    fn sliver_apex_moves_into_the_face_across() {
+        let p = [
+            DVec3::new(0.0, 0.0, 0.0),
+            DVec3::new(1.0, 0.0, 0.0),
+            DVec3::new(0.5, 0.02, 0.0), // on edge 0–1: apex angle ≈ 175°
+            DVec3::new(1.0, -1.0, 0.0),
+            DVec3::new(0.0, -1.0, 0.0),
+        ];
+        let faces = vec![vec![0, 1, 2], vec![1, 0, 4, 3]];
+        let out = remove_slivers(&p, faces);
+        assert_eq!(out, vec![vec![1, 2, 0, 4, 3]]);
+        // A well-shaped triangle stays.
+        let mut q = p;
+        q[2].y = 0.8;
+        let faces = vec![vec![0, 1, 2], vec![1, 0, 4, 3]];
+        assert_eq!(remove_slivers(&q, faces.clone()), faces);
     }
 }

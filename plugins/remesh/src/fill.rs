@@ -3,10 +3,10 @@
 //! - a *boundary gap*: between two output vertices on the input boundary, the output's
 //!   boundary leaves the input boundary (faces dropped next to it, or an edge cutting off a
 //!   corner whose angle the lattice cannot follow). The strip between the output chain and
-//!   the input boundary arc is filled with a ladder of quads and triangles, new vertices
-//!   spaced about h along the arc and one on every input corner;
-//! - an interior *hole*: a boundary loop of the output with no vertex on the input boundary
-//!   becomes one face (split into quads later).
+//!   the input boundary arc is triangulated (the cleanup pairs the triangles into quads),
+//!   new vertices spaced about h along the arc and one on every input corner;
+//! - a *hole*: a small boundary loop of the output other than the one along each input
+//!   boundary loop becomes one face (split into quads later).
 
 use crate::extract::{Extracted, manifold_faces};
 use crate::surface::{ArcPoint, Surface};
@@ -38,12 +38,14 @@ pub fn fill_gaps(ex: &mut Extracted, surface: &Surface, h: f64) -> usize {
             ex.on_boundary[v] = true;
         }
     }
-    for lp in mesh.boundary_loops() {
+    let hole = holes(ex, surface, mesh.boundary_loops(), h);
+    for (lp, hole) in mesh.boundary_loops().iter().zip(hole) {
+        if hole {
+            ex.faces.push(lp.iter().rev().copied().collect());
+            continue;
+        }
         let on: Vec<usize> = (0..lp.len()).filter(|&k| ex.on_boundary[lp[k]]).collect();
         if on.is_empty() {
-            if lp.len() <= MAX_HOLE {
-                ex.faces.push(lp.iter().rev().copied().collect());
-            }
             continue;
         }
         for (n, &k1) in on.iter().enumerate() {
@@ -63,6 +65,58 @@ pub fn fill_gaps(ex: &mut Extracted, surface: &Surface, h: f64) -> usize {
     }
     ex.faces.len().saturating_sub(before)
 }
+
+/// Closes the small holes of `ex` (e.g. left by the cleanup); returns the faces added.
+pub fn close_holes(ex: &mut Extracted, surface: &Surface, h: f64) -> usize {
+    let Ok(mesh) = PolyMesh::new(ex.positions.len(), &ex.faces) else {
+        return 0;
+    };
+    let before = ex.faces.len();
+    let hole = holes(ex, surface, mesh.boundary_loops(), h);
+    for (lp, _) in mesh.boundary_loops().iter().zip(hole).filter(|(_, h)| *h) {
+        ex.faces.push(lp.iter().rev().copied().collect());
+    }
+    ex.faces.len() - before
+}
+
+/// Per output boundary loop: whether it is a hole, i.e. small and not the loop that runs
+/// along an input boundary loop (the one with the most length on it).
+fn holes(ex: &Extracted, surface: &Surface, loops: &[Vec<usize>], h: f64) -> Vec<bool> {
+    // (input loop, length on it) per output loop.
+    let along: Vec<Option<(usize, f64)>> = loops
+        .iter()
+        .map(|lp| {
+            let mut on: Vec<(usize, f64)> = Vec::new();
+            for i in 0..lp.len() {
+                let (a, b) = (ex.positions[lp[i]], ex.positions[lp[(i + 1) % lp.len()]]);
+                let mid = 0.5 * (a + b);
+                if let Some(hit) = surface.on_boundary(mid)
+                    && hit.point.distance(mid) <= ON_BOUNDARY * h
+                {
+                    match on.iter_mut().find(|(l, _)| *l == hit.at.lp) {
+                        Some(e) => e.1 += a.distance(b),
+                        None => on.push((hit.at.lp, a.distance(b))),
+                    }
+                }
+            }
+            on.into_iter().max_by(|x, y| x.1.total_cmp(&y.1))
+        })
+        .collect();
+    (0..loops.len())
+        .map(|k| {
+            let main = along[k].is_some_and(|(l, len)| {
+                along
+                    .iter()
+                    .enumerate()
+                    .all(|(j, o)| j == k || o.is_none_or(|(m, other)| m != l || other < len))
+            });
+            loops[k].len() <= MAX_HOLE && !main
+        })
+        .collect()
+}
+
+/// Distance (× h) within which an output edge counts as lying on the input boundary.
+const ON_BOUNDARY: f64 = 0.25;
 
 /// Fills the strip between `chain` (output boundary, first and last vertex on the input
 /// boundary) and the input boundary arc between its ends, if they differ.
@@ -112,7 +166,7 @@ fn fill_one(ex: &mut Extracted, surface: &Surface, chain: &[usize], h: f64) {
         }
         from = to;
     }
-    ladder(ex, chain, &arc);
+    triangulate_gap(ex, chain, &arc, normal);
 }
 
 fn push_vertex(ex: &mut Extracted, x: DVec3, n: DVec3, corner: bool) -> usize {
@@ -124,33 +178,66 @@ fn push_vertex(ex: &mut Extracted, x: DVec3, n: DVec3, corner: bool) -> usize {
     ex.positions.len() - 1
 }
 
-/// Triangles between two chains with common ends, `inner` (output side) and `outer` (input
-/// boundary side), stitched by the shorter diagonal at each step (so no sliver spans an
-/// oblique stretch); the cleanup pairs them into quads.
-fn ladder(ex: &mut Extracted, inner: &[usize], outer: &[usize]) {
-    let p = &ex.positions;
-    let (m, n) = (inner.len() - 1, outer.len() - 1);
-    let (mut i, mut j) = (0, 0);
-    let mut faces = Vec::new();
-    while i < m || j < n {
-        let advance_inner = j == n
-            || (i < m
-                && p[inner[i + 1]].distance(p[outer[j]]) <= p[inner[i]].distance(p[outer[j + 1]]));
-        // Counter-clockwise: outer forward, inner backward.
-        let mut face = if advance_inner {
-            i += 1;
-            vec![outer[j], inner[i], inner[i - 1]]
-        } else {
-            j += 1;
-            vec![outer[j - 1], outer[j], inner[i]]
-        };
-        face.dedup();
-        if face.first() == face.last() && face.len() > 1 {
-            face.pop();
-        }
-        if face.len() == 3 {
-            faces.push(face);
-        }
+/// Triangulates the gap polygon between `inner` (output side) and `outer` (input boundary
+/// side), both running from the same first to the same last vertex, by ear clipping in the
+/// tangent plane, best-shaped ear first (the cleanup then pairs the triangles into quads).
+/// A gap whose polygon folds in that plane (no valid ear) is left open rather than filled
+/// with overlapping faces.
+fn triangulate_gap(ex: &mut Extracted, inner: &[usize], outer: &[usize], normal: DVec3) {
+    // Counter-clockwise: outer forward, then inner backward.
+    let mut poly: Vec<usize> = outer.to_vec();
+    poly.extend(inner[1..inner.len() - 1].iter().rev());
+    if poly.len() < 3 {
+        return;
     }
-    ex.faces.extend(faces);
+    let x = normal.any_orthonormal_vector();
+    let y = normal.cross(x);
+    let flat = |v: usize| {
+        let p = ex.positions[v];
+        glam::DVec2::new(p.dot(x), p.dot(y))
+    };
+    let pts: Vec<glam::DVec2> = poly.iter().map(|&v| flat(v)).collect();
+    let mut left: Vec<usize> = (0..poly.len()).collect();
+    let mut tris = Vec::new();
+    while left.len() > 3 {
+        let k = left.len();
+        let best = (0..k)
+            .filter_map(|i| {
+                let (a, b, c) = (left[(i + k - 1) % k], left[i], left[(i + 1) % k]);
+                let inside = left.iter().any(|&o| {
+                    o != a && o != b && o != c && in_triangle(pts[o], pts[a], pts[b], pts[c])
+                });
+                let q = ear_quality(pts[a], pts[b], pts[c]);
+                (q > 0.0 && !inside).then_some((q, i))
+            })
+            .max_by(|p, q| p.0.total_cmp(&q.0));
+        let Some((_, i)) = best else {
+            return;
+        };
+        tris.push([left[(i + k - 1) % k], left[i], left[(i + 1) % k]]);
+        left.remove(i);
+    }
+    if ear_quality(pts[left[0]], pts[left[1]], pts[left[2]]) <= 0.0 {
+        return;
+    }
+    tris.push([left[0], left[1], left[2]]);
+    ex.faces
+        .extend(tris.iter().map(|t| t.iter().map(|&i| poly[i]).collect()));
+}
+
+/// Smallest angle of the triangle (radians), or 0 if it is clockwise or degenerate.
+fn ear_quality(a: glam::DVec2, b: glam::DVec2, c: glam::DVec2) -> f64 {
+    if (b - a).perp_dot(c - a) <= 0.0 {
+        return 0.0;
+    }
+    let angle = |p: glam::DVec2, q: glam::DVec2, r: glam::DVec2| {
+        let (u, v) = (q - p, r - p);
+        u.perp_dot(v).abs().atan2(u.dot(v))
+    };
+    angle(a, b, c).min(angle(b, c, a)).min(angle(c, a, b))
+}
+
+fn in_triangle(p: glam::DVec2, a: glam::DVec2, b: glam::DVec2, c: glam::DVec2) -> bool {
+    let s = |u: glam::DVec2, v: glam::DVec2| (v - u).perp_dot(p - u);
+    s(a, b) >= 0.0 && s(b, c) >= 0.0 && s(c, a) >= 0.0
 }

@@ -2,11 +2,13 @@
 //! reprojection → metrics.
 
 use crate::RemeshError;
-use crate::cleanup::quadrangulate;
+use crate::cleanup::{quadrangulate, repair_parity};
 use crate::closest::TriangleTree;
-use crate::extract::{Extracted, compact, extract, manifold_faces, remove_slivers, split_large};
+use crate::extract::{
+    Extracted, compact, extract, manifold_faces, remove_slivers, remove_valence_two, split_large,
+};
 use crate::field::{FieldSettings, boundary_band, design_cross_field, vertex_directions};
-use crate::fill::fill_gaps;
+use crate::fill::{close_holes, fill_gaps};
 use crate::guide::{Guide, face_guide};
 use crate::metrics::{AlignmentReference, RemeshMetrics, compute, triangles};
 use crate::position::{LatticeFrames, Pin, solve_positions};
@@ -119,12 +121,19 @@ pub fn remesh(
         ex.positions[v] = surface.project(&ex, v);
     }
     fill_gaps(&mut ex, &surface, h);
+    // A sliver's apex moved into a neighbour can leave a valence-2 vertex: that order.
     let faces = remove_slivers(&ex.positions, std::mem::take(&mut ex.faces));
-    let faces = quadrangulate(&ex.positions, &ex.normals, faces, max_degree)
+    let faces = remove_valence_two(faces);
+    let faces: Vec<Vec<usize>> = make_quads(&mut ex, faces, &surface, max_degree)
         .into_iter()
         .flat_map(|f| split_large(f, max_degree))
         .collect();
     ex.faces = manifold_faces(ex.positions.len(), faces);
+    if close_holes(&mut ex, &surface, h) > 0 {
+        let faces = std::mem::take(&mut ex.faces);
+        let faces = make_quads(&mut ex, faces, &surface, max_degree);
+        ex.faces = manifold_faces(ex.positions.len(), faces);
+    }
     let mut ex = compact(ex)?;
     if s.pure_quad {
         ex = split_into_quads(ex, &surface);
@@ -211,6 +220,39 @@ fn boundary_pins(
     Ok(pin)
 }
 
+/// Odd faces paired through short quad paths, or with a boundary edge that gets a new
+/// vertex on the input boundary; even faces split into quads.
+fn make_quads(
+    ex: &mut Extracted,
+    faces: Vec<Vec<usize>>,
+    surface: &Surface,
+    max_degree: usize,
+) -> Vec<Vec<usize>> {
+    let on_boundary = ex.on_boundary.clone();
+    let positions = ex.positions.clone();
+    let repaired = repair_parity(
+        &mut ex.positions,
+        &mut ex.normals,
+        faces,
+        PARITY_PATH,
+        &|a, b| on_boundary[a] && on_boundary[b],
+        &|a, b| {
+            let mid = 0.5 * (positions[a] + positions[b]);
+            surface.on_boundary(mid).map_or(mid, |hit| hit.point)
+        },
+    );
+    for _ in &repaired.inserted {
+        ex.members.push(Vec::new());
+        ex.on_boundary.push(true);
+        ex.corner.push(false);
+    }
+    // Even faces the repair left whole (no good split) but over the degree limit.
+    quadrangulate(&ex.positions, &ex.normals, repaired.faces, max_degree)
+}
+
+/// Longest chain of quads an odd face is merged through to reach its partner.
+const PARITY_PATH: usize = 3;
+
 /// Every face split at its centroid and edge midpoints: n-gon → n quads.
 fn split_into_quads(ex: Extracted, surface: &Surface) -> Extracted {
     let mut out = ex.clone();
@@ -292,16 +334,56 @@ fn relax(mut data: MeshData, ex: &Extracted, surface: &Surface, steps: usize) ->
                 let n = m.vertex_normal(p, v);
                 let d = mean - p[v];
                 let x = p[v] + 0.5 * (d - n * d.dot(n));
-                if boundary && ex.on_boundary[v] {
+                let x = if boundary && ex.on_boundary[v] {
                     surface.on_boundary(x).map_or(x, |b| b.point)
                 } else {
                     surface.on_surface(x)
+                };
+                // Smoothing must not fold or pinch what it smooths (irregular vertices pull
+                // hard): keep a move only if the faces around stay as good or good enough.
+                let (before, after) = (
+                    around_quality(m, p, v, p[v], n),
+                    around_quality(m, p, v, x, n),
+                );
+                if after >= before.min(GOOD_CORNER) {
+                    x
+                } else {
+                    p[v]
                 }
             })
             .collect();
         data.positions = next;
     }
     data
+}
+
+/// Corner angle (radians) that smoothing may lower corners to.
+const GOOD_CORNER: f64 = std::f64::consts::FRAC_PI_4;
+
+/// Smallest corner angle of the faces around `v` with `v` at `x`; −1 if one of them turns
+/// against the normal `n`.
+fn around_quality(m: &PolyMesh, p: &[DVec3], v: usize, x: DVec3, n: DVec3) -> f64 {
+    let at = |u: usize| if u == v { x } else { p[u] };
+    let mut worst = f64::INFINITY;
+    for f in m.vertex_faces(v) {
+        let face = m.face(f);
+        let k = face.len();
+        let mut area = DVec3::ZERO;
+        for i in 0..k {
+            let (a, b, c) = (
+                at(face[(i + k - 1) % k]),
+                at(face[i]),
+                at(face[(i + 1) % k]),
+            );
+            let (u, w) = (a - b, c - b);
+            worst = worst.min(u.cross(w).length().atan2(u.dot(w)));
+            area += b.cross(c);
+        }
+        if area.dot(n) <= 0.0 {
+            return -1.0;
+        }
+    }
+    worst
 }
 
 /// The support an output vertex takes over: the strongest of the boundary input vertices it

@@ -384,3 +384,38 @@ fn noisy_domes_give_clean_grids() {
         assert_boundary_preserved(name, &input, &r);
     }
 }
+/// A roof over a rhombus with 60° and 120° corners: a square lattice cannot follow the acute
+/// corners, so extraction leaves gaps there, which must be filled (nothing of the input lost,
+/// every corner kept).
+#[test]
+fn acute_corners_are_filled_and_kept() {
+    let mut d = quad_grid(30, 30, 8.0, 8.0);
+    let (c, s) = (60f64.to_radians().cos(), 60f64.to_radians().sin());
+    for p in &mut d.positions {
+        *p = DVec3::new(p.x + c * p.y, s * p.y, 0.0);
+    }
+    lift(&mut d, paraboloid_height(-0.06, -0.025));
+    let input = triangulate_quads(&d);
+    let h = 0.5;
+    let r = remesh(&input, &CURVATURE, &[], &RemeshSettings::new(h)).unwrap();
+    let m = &r.metrics;
+    print("rhombus", m);
+    assert!(m.hausdorff_relative <= 0.005, "{}", m.hausdorff_relative);
+    assert!(m.quad_fraction >= 0.97, "{}", m.quad_fraction);
+    assert!(m.min_corner_angle_deg >= 25.0, "{}", m.min_corner_angle_deg);
+    assert_eq!(m.flipped_faces, 0);
+    assert_boundary_preserved("rhombus", &input, &r);
+    for &corner in &[0usize, 30, 30 * 31, 31 * 31 - 1] {
+        let x = input.positions[corner];
+        let nearest = r
+            .data
+            .positions
+            .iter()
+            .map(|p| p.distance(x))
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            nearest < 1e-9,
+            "corner {corner} is {nearest} from the output"
+        );
+    }
+}
