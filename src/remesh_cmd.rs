@@ -379,6 +379,7 @@ pub fn metrics_json(m: &RemeshMetrics) -> Value {
         "edge_length_mean": m.edge_length_mean,
         "edge_length_cv": m.edge_length_cv,
         "min_corner_angle_deg": m.min_corner_angle_deg,
+        "max_corner_angle_deg": m.max_corner_angle_deg,
         "hausdorff_relative": m.hausdorff_relative,
         "flipped_faces": m.flipped_faces,
         "seconds": m.seconds,

@@ -36,6 +36,7 @@ fn scene_remeshed_along_principal_stress() {
     assert!(v["alignment_p95_deg"].as_f64().unwrap() <= 12.0, "{v}");
     assert!(v["edge_length_cv"].as_f64().unwrap() <= 0.25, "{v}");
     assert!(v["min_corner_angle_deg"].as_f64().unwrap() >= 25.0, "{v}");
+    assert!(v["max_corner_angle_deg"].as_f64().unwrap() <= 155.0, "{v}");
     assert!(v["hausdorff_relative"].as_f64().unwrap() <= 0.005, "{v}");
     assert_eq!(v["flipped_faces"].as_u64(), Some(0));
     // The scene's boundary is supported all round (gliding edges, fixed corners): every output

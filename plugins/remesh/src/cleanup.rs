@@ -135,15 +135,15 @@ impl Geometry<'_> {
         (n != DVec3::ZERO && n.is_finite()).then_some(n)
     }
 
-    /// Quality of the quad `q` (CCW): its smallest corner angle (radians) when convex in its
-    /// tangent plane, that minus [`NON_CONVEX_PENALTY`] when not, −∞ when degenerate. The corner
+    /// Quality of the quad `q` (CCW): min(smallest corner angle, π − largest) (radians) when
+    /// convex in its tangent plane, that minus [`NON_CONVEX_PENALTY`] when not, −∞ when degenerate. The corner
     /// at the [`Extra`] vertex counts as convex up to [`INSERTED_REFLEX`] past flat.
     fn quad_score(&self, q: [usize; 4]) -> f64 {
         let Some(n) = self.plane_normal(&q) else {
             return f64::NEG_INFINITY;
         };
         let p = q.map(|v| self.position(v));
-        let mut min_angle = PI;
+        let (mut min_angle, mut max_angle) = (PI, 0.0f64);
         let mut convex = true;
         for c in 0..4 {
             let e0 = p[c] - p[(c + 3) % 4];
@@ -161,8 +161,12 @@ impl Geometry<'_> {
             };
             convex &= cross.dot(n) > limit * scale;
             // Interior angle between the sides leaving the corner, as the metrics measure it.
-            min_angle = min_angle.min(cross.length().atan2(-e0.dot(e1)));
+            let angle = cross.length().atan2(-e0.dot(e1));
+            min_angle = min_angle.min(angle);
+            max_angle = max_angle.max(angle);
         }
+        // A corner near 180° (a triangle with a vertex on one side) is as poor as one near 0°.
+        let min_angle = min_angle.min(PI - max_angle);
         match (min_angle.is_finite(), convex) {
             (false, _) => f64::NEG_INFINITY,
             (true, true) => min_angle,
@@ -1143,6 +1147,30 @@ mod tests {
         }
     }
 
+    /// A curved boundary: the midpoint pushed out (to the right of a→b, faces being CCW about
+    /// +z) by `bulge` × the edge length, so the new vertex is a real corner.
+    fn bulged<'a>(
+        p: &'a [DVec3],
+        asked: &'a std::cell::RefCell<Vec<(usize, usize)>>,
+        bulge: f64,
+    ) -> impl Fn(usize, usize) -> DVec3 + 'a {
+        move |a, b| {
+            asked.borrow_mut().push((a, b));
+            let d = p[b] - p[a];
+            (p[a] + p[b]) / 2.0 + DVec3::new(d.y, -d.x, 0.0) * bulge
+        }
+    }
+
+    fn max_angle_deg(p: &[DVec3], f: &[usize]) -> f64 {
+        let k = f.len();
+        (0..k)
+            .map(|i| {
+                let (u, w) = (p[f[(i + k - 1) % k]] - p[f[i]], p[f[(i + 1) % k]] - p[f[i]]);
+                u.cross(w).length().atan2(u.dot(w)).to_degrees()
+            })
+            .fold(0.0, f64::max)
+    }
+
     fn asked_once(asked: &std::cell::RefCell<Vec<(usize, usize)>>) -> bool {
         let mut edges = asked.borrow().clone();
         let n = edges.len();
@@ -1176,12 +1204,12 @@ mod tests {
     }
 
     #[test]
-    fn boundary_triangle_becomes_a_quad_with_one_new_vertex() {
+    fn boundary_triangle_on_a_straight_side_stays_a_triangle() {
+        // A vertex on a straight side would be a 180° corner: a triangle drawn as a quad.
         let (mut p, faces) = grid_with_hanging_triangle();
         let base = p.clone();
         let asked = std::cell::RefCell::new(Vec::new());
         let mut n = up(p.len());
-        let before = vector_area(&p, &faces);
         let out = repair_parity(
             &mut p,
             &mut n,
@@ -1190,7 +1218,39 @@ mod tests {
             &all_ok,
             &midpoints(&base, &asked),
         );
-        // One vertex, 26, on one of the triangle's two boundary sides, at the side's midpoint.
+        // Not on the triangle's own sides; whatever repair is made has no flat corner.
+        assert!(
+            out.inserted
+                .iter()
+                .all(|i| ![[1, 25], [25, 2]].contains(&i.edge))
+        );
+        let old = canonical_set(&faces);
+        for f in out
+            .faces
+            .iter()
+            .filter(|f| old.binary_search(&canonical(f)).is_err())
+        {
+            assert!(min_angle_deg(&p, f) >= 25.0 - 1e-9, "{f:?}");
+            assert!(max_angle_deg(&p, f) <= 155.0 + 1e-9, "{f:?}");
+        }
+        MeshData::new(p, &out.faces).expect("manifold, consistently oriented");
+    }
+
+    #[test]
+    fn boundary_triangle_on_a_curved_side_becomes_a_quad() {
+        let (mut p, faces) = grid_with_hanging_triangle();
+        let base = p.clone();
+        let asked = std::cell::RefCell::new(Vec::new());
+        let mut n = up(p.len());
+        let out = repair_parity(
+            &mut p,
+            &mut n,
+            faces.clone(),
+            3,
+            &all_ok,
+            &bulged(&base, &asked, 0.25),
+        );
+        // One vertex, 26, on one of the triangle's two boundary sides.
         assert_eq!(out.inserted.len(), 1);
         let Inserted {
             vertex,
@@ -1199,19 +1259,20 @@ mod tests {
         assert_eq!(vertex, 26);
         assert!([[1, 25], [25, 2]].contains(&[a, b]), "{a} {b}");
         assert_eq!((p.len(), n.len()), (27, 27));
-        assert_eq!(p[26], (base[a] + base[b]) / 2.0);
+        let d = base[b] - base[a];
+        let expected = (base[a] + base[b]) / 2.0 + DVec3::new(d.y, -d.x, 0.0) * 0.25;
+        assert!(p[26].distance(expected) < 1e-15);
         assert_eq!(n[26], DVec3::Z);
-        // The grid is untouched; the triangle is now the quad with 26 between a and b.
+        // The grid is untouched; the triangle is now the quad with 26 between a and b, a kite
+        // with corners 60°, 63.4°, 116.6° (…), nothing near flat.
         assert_eq!(out.faces.len(), 17);
         assert_eq!(out.faces[..16], faces[..16]);
         let mut quad = vec![2, 1, 25];
         let at = quad.iter().position(|&v| v == a).unwrap() + 1;
         quad.insert(at, 26);
         assert_eq!(canonical(&out.faces[16]), canonical(&quad));
-        assert!((min_angle_deg(&p, &out.faces[16]) - 60.0).abs() < 1e-9);
-        let after = vector_area(&p, &out.faces);
-        assert!((after - before).length() < 1e-12 * before.length());
-        assert!((after.z - 16.0 - 0.75f64.sqrt() / 2.0).abs() < 1e-12);
+        assert!(min_angle_deg(&p, &out.faces[16]) >= 25.0);
+        assert!(max_angle_deg(&p, &out.faces[16]) <= 155.0);
         // Only edges under evaluation were asked for, each once.
         assert!(asked_once(&asked));
         assert!(asked.borrow().contains(&(a, b)));
@@ -1284,23 +1345,32 @@ mod tests {
 
     #[test]
     fn pentagon_merges_through_a_quad_to_the_boundary() {
-        // Unit square 0 1 2 3, pentagon on its top; only the bottom side y = 0 is boundary the
-        // caller allows a vertex on.
+        // A trapezoid 0 1 2 3 (its top corners sticking out, so no corner is flat), a pentagon
+        // on its top; only the bottom side y = 0 is boundary the caller allows a vertex on, and
+        // that boundary bulges (the new vertex lands 0.25 below the side's midpoint).
         let mut p = xy(&[
             [0.0, 0.0],
             [1.0, 0.0],
-            [1.0, 1.0],
-            [0.0, 1.0],
+            [1.4, 1.0],
+            [-0.4, 1.0],
             [1.0, 2.0],
             [0.5, 2.5],
             [0.0, 2.0],
         ]);
         let faces = vec![vec![0, 1, 2, 3], vec![3, 2, 4, 5, 6]];
         let base = p.clone();
+        let before: f64 = faces.iter().map(|f| area(&p, f)).sum();
         let bottom = |a: usize, b: usize| base[a].y == 0.0 && base[b].y == 0.0;
         let asked = std::cell::RefCell::new(Vec::new());
         let mut n = up(p.len());
-        let out = repair_parity(&mut p, &mut n, faces, 1, &bottom, &midpoints(&base, &asked));
+        let out = repair_parity(
+            &mut p,
+            &mut n,
+            faces,
+            1,
+            &bottom,
+            &bulged(&base, &asked, 0.25),
+        );
         assert_eq!(
             out.inserted,
             vec![Inserted {
@@ -1308,12 +1378,14 @@ mod tests {
                 edge: [0, 1]
             }]
         );
-        assert_eq!(p[7], DVec3::new(0.5, 0.0, 0.0));
+        assert_eq!(p[7], DVec3::new(0.5, -0.25, 0.0));
         assert_eq!(out.faces.len(), 3);
         assert!(out.faces.iter().all(|f| f.len() == 4 && area(&p, f) > 0.0));
+        // The old area plus the bulge's triangle (0, 0), (0.5, −0.25), (1, 0).
         let total: f64 = out.faces.iter().map(|f| area(&p, f)).sum();
-        assert!((total - 2.25).abs() < 1e-12, "{total}");
+        assert!((total - before - 0.125).abs() < 1e-12, "{total}");
         assert!(out.faces.iter().all(|f| min_angle_deg(&p, f) >= 25.0));
+        assert!(out.faces.iter().all(|f| max_angle_deg(&p, f) <= 155.0));
         // The removed edge 2–3 is no diagonal.
         assert!(!has_undirected(&out.faces, 2, 3));
         assert_eq!(*asked.borrow(), vec![(0, 1)]);
@@ -1414,7 +1486,7 @@ mod tests {
             faces.clone(),
             3,
             &ok,
-            &midpoints(&base, &asked),
+            &bulged(&base, &asked, 0.25),
         );
         assert!(
             out.faces.iter().all(|f| f.len() == 4),
@@ -1428,8 +1500,14 @@ mod tests {
         assert!(out.inserted[0].edge.contains(&apex));
         assert_eq!(p.len(), base.len() + out.inserted.len());
         assert_eq!(n.len(), p.len());
+        // The bulge adds the area of one triangle outside the old boundary.
+        let i = out.inserted[0];
+        let bulge = (p[i.vertex] - base[i.edge[0]])
+            .cross(base[i.edge[1]] - base[i.edge[0]])
+            .z
+            / 2.0;
         let after = vector_area(&p, &out.faces);
-        assert!((after - before).length() < 1e-12 * before.length());
+        assert!((after.z - before.z - bulge).abs() < 1e-12 * before.length());
         let old = canonical_set(&faces);
         for f in out
             .faces
@@ -1486,7 +1564,7 @@ mod tests {
         // Missing normals: positions grow, normals are left as they are.
         let mut p = base.clone();
         let mut n = Vec::new();
-        let out = repair_parity(&mut p, &mut n, faces, 0, &all_ok, &midpoints(&base, &asked));
+        let out = repair_parity(&mut p, &mut n, faces, 0, &all_ok, &bulged(&base, &asked, 0.25));
         assert_eq!((out.inserted.len(), p.len(), n.len()), (1, 27, 0));
         MeshData::new(p, &out.faces).expect("manifold, consistently oriented");
     }

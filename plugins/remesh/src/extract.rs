@@ -376,6 +376,126 @@ pub fn compact(ex: Extracted) -> Result<Extracted, RemeshError> {
     Ok(out)
 }
 
+/// Merges output vertices closer than `tol` (two clusters projected onto the same boundary
+/// point, e.g. both onto a corner): the merged vertex keeps the corner's position and all
+/// flags and members; faces drop repeated vertices, and those left with fewer than three.
+pub fn weld(ex: &mut Extracted, tol: f64) {
+    let n = ex.positions.len();
+    let cell = |x: DVec3| {
+        let c = (x / tol).floor();
+        (c.x as i64, c.y as i64, c.z as i64)
+    };
+    let mut grid: HashMap<(i64, i64, i64), Vec<usize>> = HashMap::new();
+    for v in 0..n {
+        grid.entry(cell(ex.positions[v])).or_default().push(v);
+    }
+    let mut uf = UnionFind((0..n).collect());
+    for v in 0..n {
+        let (x, y, z) = cell(ex.positions[v]);
+        for key in (-1..=1)
+            .flat_map(|i| (-1..=1).flat_map(move |j| (-1..=1).map(move |k| (x + i, y + j, z + k))))
+        {
+            for &u in grid.get(&key).map_or(&[][..], Vec::as_slice) {
+                if u < v && ex.positions[u].distance(ex.positions[v]) < tol {
+                    uf.union(u, v);
+                }
+            }
+        }
+    }
+    let root: Vec<usize> = (0..n).map(|v| uf.find(v)).collect();
+    if root.iter().enumerate().all(|(v, &r)| v == r) {
+        return;
+    }
+    for (v, &r) in root.iter().enumerate() {
+        if r != v {
+            if ex.corner[v] && !ex.corner[r] {
+                ex.positions[r] = ex.positions[v];
+            }
+            ex.corner[r] |= ex.corner[v];
+            ex.on_boundary[r] |= ex.on_boundary[v];
+            let moved = std::mem::take(&mut ex.members[v]);
+            ex.members[r].extend(moved);
+        }
+    }
+    for face in &mut ex.faces {
+        let mut f: Vec<usize> = face.iter().map(|&v| root[v]).collect();
+        f.dedup();
+        while f.len() > 1 && f.first() == f.last() {
+            f.pop();
+        }
+        *face = f;
+    }
+    ex.faces.retain(|f| {
+        let distinct: HashSet<usize> = f.iter().copied().collect();
+        f.len() >= 3 && distinct.len() == f.len()
+    });
+}
+
+/// A corner sharper than this (degrees) is a spike: the face runs out along a line and back.
+const SPIKE_DEG: f64 = 10.0;
+
+/// Removes spikes at boundary corners: where a face turns back at a corner (reprojection can
+/// put a lattice point onto the side the face runs back along), the nearer of the corner's
+/// two neighbours leaves the face if no other face uses it.
+pub fn remove_spikes(
+    positions: &[DVec3],
+    corner: &[bool],
+    mut faces: Vec<Vec<usize>>,
+) -> Vec<Vec<usize>> {
+    let cos_spike = SPIKE_DEG.to_radians().cos();
+    let mut uses: HashMap<usize, usize> = HashMap::new();
+    for &v in faces.iter().flatten() {
+        *uses.entry(v).or_default() += 1;
+    }
+    for face in &mut faces {
+        let mut i = 0;
+        while face.len() > 3 && i < face.len() {
+            let k = face.len();
+            let (a, b, c) = (face[(i + k - 1) % k], face[i], face[(i + 1) % k]);
+            let (u, w) = (positions[a] - positions[b], positions[c] - positions[b]);
+            let cos = u.dot(w) / (u.length() * w.length()).max(f64::MIN_POSITIVE);
+            let nearer = if u.length() < w.length() { a } else { c };
+            if corner[b] && cos > cos_spike && uses.get(&nearer) == Some(&1) {
+                face.retain(|&v| v != nearer);
+                uses.insert(nearer, 0);
+                i = 0;
+            } else {
+                i += 1;
+            }
+        }
+    }
+    faces
+}
+
+/// A corner flatter than this (degrees) at a vertex no other face uses is no corner.
+const FLAT_DEG: f64 = 170.0;
+
+/// Removes vertices that only one face uses and where that face runs straight on (a lattice
+/// point on a straight boundary between two others): the face loses a side that is no side.
+pub fn remove_flat_vertices(positions: &[DVec3], mut faces: Vec<Vec<usize>>) -> Vec<Vec<usize>> {
+    let cos_flat = FLAT_DEG.to_radians().cos();
+    let mut uses: HashMap<usize, usize> = HashMap::new();
+    for &v in faces.iter().flatten() {
+        *uses.entry(v).or_default() += 1;
+    }
+    for face in &mut faces {
+        let mut i = 0;
+        while face.len() > 3 && i < face.len() {
+            let k = face.len();
+            let (a, b, c) = (face[(i + k - 1) % k], face[i], face[(i + 1) % k]);
+            let (u, w) = (positions[a] - positions[b], positions[c] - positions[b]);
+            let cos = u.dot(w) / (u.length() * w.length()).max(f64::MIN_POSITIVE);
+            if cos < cos_flat && uses.get(&b) == Some(&1) {
+                face.remove(i);
+                i = 0;
+            } else {
+                i += 1;
+            }
+        }
+    }
+    faces
+}
+
 /// A triangle whose largest angle exceeds this (degrees) is a sliver: its apex lies on the
 /// opposite edge, where the lattice put three points on one line.
 const SLIVER_ANGLE_DEG: f64 = 150.0;
@@ -481,6 +601,49 @@ mod tests {
         // A boundary vertex of valence 2 (a corner) stays.
         let corner = vec![vec![0, 1, 2, 3], vec![1, 4, 5, 2]];
         assert_eq!(remove_valence_two(corner.clone()), corner);
+    }
+
+    #[test]
+    fn spike_at_a_corner_loses_its_dangling_vertex() {
+        // 0 (0,0) → 1 (1,0) → 2 (2,0) corner → 3 (0.5,0) back along the same line → 4.
+        let p = [
+            DVec3::new(0.0, 1.0, 0.0),
+            DVec3::new(1.0, 0.0, 0.0),
+            DVec3::new(2.0, 0.0, 0.0),
+            DVec3::new(0.5, 0.0, 0.0),
+            DVec3::new(0.0, 0.5, 0.0),
+        ];
+        let corner = [false, false, true, false, false, false];
+        let faces = vec![vec![0, 4, 3, 2, 1], vec![0, 1, 5]];
+        // Corner 2: neighbours 3 (1.5 away) and 1 (1 away); 1 is shared, so nothing moves…
+        assert_eq!(remove_spikes(&p, &corner, faces.clone()), faces);
+        // …but a dangling nearer neighbour goes…
+        let faces = vec![vec![0, 4, 3, 2, 1]];
+        assert_eq!(
+            remove_spikes(&p, &corner, faces.clone()),
+            vec![vec![0, 4, 3, 2]]
+        );
+        // …and only at a boundary corner.
+        assert_eq!(remove_spikes(&p, &[false; 6], faces.clone()), faces);
+    }
+
+    #[test]
+    fn flat_vertex_of_one_face_leaves_it() {
+        // 1 lies on the straight side 0–2 and only this quad uses it: a triangle really.
+        let p = [
+            DVec3::new(0.0, 0.0, 0.0),
+            DVec3::new(0.5, 0.0, 0.0),
+            DVec3::new(1.0, 0.0, 0.0),
+            DVec3::new(0.5, 1.0, 0.0),
+            DVec3::new(0.5, -1.0, 0.0),
+        ];
+        assert_eq!(
+            remove_flat_vertices(&p, vec![vec![0, 1, 2, 3]]),
+            vec![vec![0, 2, 3]]
+        );
+        // Shared with the face below: an ordinary boundary-free vertex of valence 3 stays.
+        let shared = vec![vec![0, 1, 2, 3], vec![0, 4, 1]];
+        assert_eq!(remove_flat_vertices(&p, shared.clone()), shared);
     }
 
     #[test]

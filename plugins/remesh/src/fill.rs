@@ -8,6 +8,7 @@
 //! - a *hole*: a small boundary loop of the output other than the one along each input
 //!   boundary loop becomes one face (split into quads later).
 
+use crate::RemeshError;
 use crate::extract::{Extracted, manifold_faces};
 use crate::surface::{ArcPoint, Surface};
 use glam::DVec3;
@@ -22,17 +23,17 @@ const MAX_HOLE: usize = 16;
 /// rather than joined to it by slivers.
 const SNAP: f64 = 0.3;
 
-/// Fills boundary gaps and small holes of `ex` (positions already on the surface). Returns
-/// the number of faces added.
-pub fn fill_gaps(ex: &mut Extracted, surface: &Surface, h: f64) -> usize {
-    let Ok(mesh) = PolyMesh::new(ex.positions.len(), &ex.faces) else {
-        return 0;
-    };
+/// Fills boundary gaps and small holes of `ex` (positions already on the surface, every
+/// vertex used by a face). Returns the number of faces added.
+pub fn fill_gaps(ex: &mut Extracted, surface: &Surface, h: f64) -> Result<usize, RemeshError> {
+    let mesh = mesh_of(ex)?;
     let before = ex.faces.len();
     for &v in mesh.boundary_loops().iter().flatten() {
         if !ex.on_boundary[v]
             && let Some(hit) = surface.on_boundary(ex.positions[v])
             && hit.point.distance(ex.positions[v]) < SNAP * h
+            // Near a corner the closest boundary point may be the corner itself.
+            && surface.corner_near(&hit, 0.5 * h).is_none()
         {
             ex.positions[v] = hit.point;
             ex.on_boundary[v] = true;
@@ -63,20 +64,24 @@ pub fn fill_gaps(ex: &mut Extracted, surface: &Surface, h: f64) -> usize {
         // Any fill face that still conflicts is dropped (new faces come last).
         ex.faces = manifold_faces(ex.positions.len(), std::mem::take(&mut ex.faces));
     }
-    ex.faces.len().saturating_sub(before)
+    Ok(ex.faces.len().saturating_sub(before))
+}
+
+/// The output's topology; a failure here is a bug upstream, reported, not skipped.
+fn mesh_of(ex: &Extracted) -> Result<PolyMesh, RemeshError> {
+    PolyMesh::new(ex.positions.len(), &ex.faces)
+        .map_err(|e| RemeshError::Extraction(format!("before filling gaps: {e}")))
 }
 
 /// Closes the small holes of `ex` (e.g. left by the cleanup); returns the faces added.
-pub fn close_holes(ex: &mut Extracted, surface: &Surface, h: f64) -> usize {
-    let Ok(mesh) = PolyMesh::new(ex.positions.len(), &ex.faces) else {
-        return 0;
-    };
+pub fn close_holes(ex: &mut Extracted, surface: &Surface, h: f64) -> Result<usize, RemeshError> {
+    let mesh = mesh_of(ex)?;
     let before = ex.faces.len();
     let hole = holes(ex, surface, mesh.boundary_loops(), h);
     for (lp, _) in mesh.boundary_loops().iter().zip(hole).filter(|(_, h)| *h) {
         ex.faces.push(lp.iter().rev().copied().collect());
     }
-    ex.faces.len() - before
+    Ok(ex.faces.len() - before)
 }
 
 /// Per output boundary loop: whether it is a hole, i.e. small and not the loop that runs

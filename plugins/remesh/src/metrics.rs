@@ -35,6 +35,8 @@ pub struct RemeshMetrics {
     /// Standard deviation / mean of the edge lengths.
     pub edge_length_cv: f64,
     pub min_corner_angle_deg: f64,
+    /// Largest corner angle: near 180° a "quad" is a triangle with a vertex on one side.
+    pub max_corner_angle_deg: f64,
     /// Two-sided sampled Hausdorff distance to the input over its bounding-box diagonal.
     pub hausdorff_relative: f64,
     /// Faces whose normal points against the input's at their centroid.
@@ -50,7 +52,7 @@ impl std::fmt::Display for RemeshMetrics {
             f,
             "vertices {}\nfaces {}\nquad fraction {:.2} %\nsingular vertices {}\nfield cones {}\n\
              alignment mean / p95 / max {:.2} / {:.2} / {:.2} ° ({} edges)\n\
-             edge length mean {:.4}, cv {:.3}\nmin corner angle {:.1} °\n\
+             edge length mean {:.4}, cv {:.3}\nmin / max corner angle {:.1} / {:.1} °\n\
              Hausdorff {:.3} % of the diagonal\nflipped faces {}\ntime {:.2} s\n",
             m.vertices,
             m.faces,
@@ -64,6 +66,7 @@ impl std::fmt::Display for RemeshMetrics {
             m.edge_length_mean,
             m.edge_length_cv,
             m.min_corner_angle_deg,
+            m.max_corner_angle_deg,
             100.0 * m.hausdorff_relative,
             m.flipped_faces,
             m.seconds
@@ -115,14 +118,16 @@ pub fn compute(
     let al_mean = guide_angles.iter().fold(0.0, |s, a| s + a) / n_al.max(1) as f64;
     let al_max = guide_angles.iter().copied().fold(0.0, f64::max);
     let al_p95 = percentile(&mut guide_angles, 0.95);
-    let mut min_angle = f64::INFINITY;
+    let (mut min_angle, mut max_angle) = (f64::INFINITY, 0.0f64);
     for f in 0..m.n_faces() {
         let face = m.face(f);
         let k = face.len();
         for i in 0..k {
             let (u, v, w) = (p[face[(i + k - 1) % k]], p[face[i]], p[face[(i + 1) % k]]);
             let (x, y) = (u - v, w - v);
-            min_angle = min_angle.min(x.cross(y).length().atan2(x.dot(y)).to_degrees());
+            let angle = x.cross(y).length().atan2(x.dot(y)).to_degrees();
+            min_angle = min_angle.min(angle);
+            max_angle = max_angle.max(angle);
         }
     }
     let flipped = (0..m.n_faces())
@@ -148,6 +153,7 @@ pub fn compute(
         edge_length_mean: mean,
         edge_length_cv: var.sqrt() / mean.max(f64::MIN_POSITIVE),
         min_corner_angle_deg: min_angle,
+        max_corner_angle_deg: max_angle,
         hausdorff_relative: hausdorff(out, input, reference.tree) / input.diagonal(),
         flipped_faces: flipped,
         seconds: 0.0,

@@ -5,7 +5,8 @@ use crate::RemeshError;
 use crate::cleanup::{quadrangulate, repair_parity};
 use crate::closest::TriangleTree;
 use crate::extract::{
-    Extracted, compact, extract, manifold_faces, remove_slivers, remove_valence_two, split_large,
+    Extracted, compact, extract, manifold_faces, remove_flat_vertices, remove_slivers,
+    remove_spikes, remove_valence_two, split_large, weld,
 };
 use crate::field::{FieldSettings, boundary_band, design_cross_field, vertex_directions};
 use crate::fill::{close_holes, fill_gaps};
@@ -119,21 +120,29 @@ pub fn remesh(
     let surface = Surface::new(&w, &tree, &corner_w);
     for v in 0..ex.positions.len() {
         ex.positions[v] = surface.project(&ex, v);
+        // A boundary cluster projected onto a corner (its corner vertex dropped) is the corner.
+        if ex.on_boundary[v]
+            && !ex.corner[v]
+            && let Some(hit) = surface.on_boundary(ex.positions[v])
+            && let Some(c) = surface.corner_near(&hit, WELD * h)
+        {
+            ex.positions[v] = c;
+            ex.corner[v] = true;
+        }
     }
-    fill_gaps(&mut ex, &surface, h);
-    // A sliver's apex moved into a neighbour can leave a valence-2 vertex: that order.
-    let faces = remove_slivers(&ex.positions, std::mem::take(&mut ex.faces));
-    let faces = remove_valence_two(faces);
-    let faces: Vec<Vec<usize>> = make_quads(&mut ex, faces, &surface, max_degree)
-        .into_iter()
-        .flat_map(|f| split_large(f, max_degree))
-        .collect();
-    ex.faces = manifold_faces(ex.positions.len(), faces);
-    if close_holes(&mut ex, &surface, h) > 0 {
-        let faces = std::mem::take(&mut ex.faces);
-        let faces = make_quads(&mut ex, faces, &surface, max_degree);
-        ex.faces = manifold_faces(ex.positions.len(), faces);
+    ex.faces = remove_spikes(&ex.positions, &ex.corner, std::mem::take(&mut ex.faces));
+    weld(&mut ex, WELD * h);
+    let mut ex = compact(ex)?;
+    fill_gaps(&mut ex, &surface, h)?;
+    // Shapes settle before the cleanup judges them (filled gaps start as rough triangles).
+    if let Ok(d) = MeshData::new(ex.positions.clone(), &ex.faces) {
+        ex.positions = relax(d, &ex, &surface, s.relax).positions;
     }
+    let mut ex = clean_up(ex, &surface, h, max_degree)?;
+    if close_holes(&mut ex, &surface, h)? > 0 {
+        ex = clean_up(ex, &surface, h, max_degree)?;
+    }
+    weld(&mut ex, WELD * h);
     let mut ex = compact(ex)?;
     if s.pure_quad {
         ex = split_into_quads(ex, &surface);
@@ -220,6 +229,37 @@ fn boundary_pins(
     Ok(pin)
 }
 
+/// Degenerate faces removed, then quads made, until that changes nothing (a repair can leave
+/// what a removal handles, and the other way round).
+fn clean_up(
+    mut ex: Extracted,
+    surface: &Surface,
+    h: f64,
+    max_degree: usize,
+) -> Result<Extracted, RemeshError> {
+    for _ in 0..CLEANUP_ROUNDS {
+        let before = ex.faces.clone();
+        // A sliver's apex moved into a neighbour can leave a valence-2 vertex: that order.
+        let faces = remove_slivers(&ex.positions, std::mem::take(&mut ex.faces));
+        let faces = remove_valence_two(faces);
+        let faces = remove_flat_vertices(&ex.positions, faces);
+        let faces: Vec<Vec<usize>> = make_quads(&mut ex, faces, surface, max_degree)
+            .into_iter()
+            .flat_map(|f| split_large(f, max_degree))
+            .collect();
+        ex.faces = manifold_faces(ex.positions.len(), faces);
+        weld(&mut ex, WELD * h);
+        ex = compact(ex)?;
+        if ex.faces == before {
+            break;
+        }
+    }
+    Ok(ex)
+}
+
+/// Most rounds of [`clean_up`].
+const CLEANUP_ROUNDS: usize = 4;
+
 /// Odd faces paired through short quad paths, or with a boundary edge that gets a new
 /// vertex on the input boundary; even faces split into quads.
 fn make_quads(
@@ -249,6 +289,9 @@ fn make_quads(
     // Even faces the repair left whole (no good split) but over the degree limit.
     quadrangulate(&ex.positions, &ex.normals, repaired.faces, max_degree)
 }
+
+/// Output vertices closer than this (× h) are one vertex.
+const WELD: f64 = 0.05;
 
 /// Longest chain of quads an odd face is merged through to reach its partner.
 const PARITY_PATH: usize = 3;

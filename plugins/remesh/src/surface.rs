@@ -90,6 +90,17 @@ impl<'a> Surface<'a> {
         })
     }
 
+    /// The corner at an end of `hit`'s edge within `radius` of it, if any.
+    pub fn corner_near(&self, hit: &BoundaryHit, radius: f64) -> Option<DVec3> {
+        let p = &self.w.data.positions;
+        hit.edge
+            .iter()
+            .map(|&v| p[v])
+            .zip(hit.edge.map(|v| self.corner[v]))
+            .find(|&(x, corner)| corner && x.distance(hit.point) < radius)
+            .map(|(x, _)| x)
+    }
+
     /// Total length of boundary loop `lp`.
     pub fn loop_length(&self, lp: usize) -> f64 {
         *self.arc[lp].last().unwrap_or(&0.0)
