@@ -16,7 +16,7 @@ use std::collections::BinaryHeap;
 #[derive(Debug, Clone)]
 pub enum Guide {
     /// Principal curvature directions (normal-cycle operator over a ball of `radius`, default
-    /// the target edge length); confidence from the relative anisotropy and the directions'
+    /// the target edge length but at least two mean input edge lengths); confidence from the relative anisotropy and the directions'
     /// coherence over a ball (see [`coherence`]).
     Curvature { radius: Option<f64> },
     /// One tangent direction per input vertex (any of the four) with a weight ≥ 0, e.g. the
@@ -42,6 +42,8 @@ pub enum Guide {
     None,
 }
 
+/// Smallest default curvature radius, in mean input edge lengths.
+const INPUT_EDGES: f64 = 2.0;
 /// Curvatures below this fraction of the surface's typical curvature count as flat: the
 /// relative anisotropy is measured against at least this much.
 const FLAT_FRACTION: f64 = 0.25;
@@ -72,7 +74,9 @@ pub fn face_guide(guide: &Guide, w: &Working, edge: f64) -> Result<FaceGuide, Re
             });
         }
         Guide::Curvature { radius } => {
-            let r = radius.unwrap_or(edge);
+            // Two input edges at least: over fewer, the estimate follows the input's own
+            // sampling noise.
+            let r = radius.unwrap_or(edge.max(INPUT_EDGES * w.input_edge));
             let ops =
                 shape_operators(m, p, r).map_err(|e| RemeshError::BadSettings(e.to_string()))?;
             let curv = face_curvatures(m, p, &ops);

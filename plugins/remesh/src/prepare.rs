@@ -16,6 +16,8 @@ pub struct Working {
     /// For working vertex `v ≥ n_input`: the two vertices of the edge it split.
     pub split_of: Vec<[usize; 2]>,
     pub n_input: usize,
+    /// Mean edge length of the input: the scale of its sampling (and of its noise).
+    pub input_edge: f64,
     /// The input faces (vertex lists), for data given per input face or corner.
     pub input_faces: Vec<Vec<usize>>,
 }
@@ -65,6 +67,7 @@ pub fn working_mesh(input: &MeshData, max_edge: f64) -> Result<Working, RemeshEr
         parent_face,
         split_of,
         n_input: input.positions.len(),
+        input_edge: input.mesh.mean_edge_length(&input.positions),
         input_faces: input.mesh.faces().map(<[usize]>::to_vec).collect(),
     })
 }
