@@ -23,7 +23,8 @@ pub struct RemeshArgs {
     /// Target edge length (model units).
     #[arg(long)]
     pub edge: f64,
-    /// Radius of the curvature estimate (default: the edge length); larger smooths noise.
+    /// Radius of the curvature estimate (default: the edge length, at least two mean input
+    /// edge lengths); larger smooths noise.
     #[arg(long)]
     pub radius: Option<f64>,
     /// Width of the boundary-aligned band of the cross field, in edge lengths (0: only the
