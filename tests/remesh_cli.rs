@@ -69,6 +69,36 @@ fn scene_remeshed_along_principal_stress() {
     assert!(s["fixed_max_mm"].as_f64().unwrap() < 1.0, "{s}");
 }
 
+/// The L-shaped gridshell after its equilibrium solve: the free re-entrant edges have swung
+/// into arches, leaving two acute tips (about 68°) at their supported ends. Remeshed along
+/// its principal stress directions, nothing of it is lost and the targets hold.
+#[test]
+fn solved_l_shape_remeshed_along_principal_stress() {
+    let js = tmp("l_stress.json");
+    let out = nervi(&[
+        "remesh",
+        "assets/scenes/l_shape.toml",
+        "--guide",
+        "stress",
+        "--edge",
+        "2",
+        "--json",
+        js.to_str().unwrap(),
+    ]);
+    let v = json_of(&out, &js);
+    let f = |k: &str| v[k].as_f64().unwrap();
+    assert!(f("quad_fraction") >= 0.97, "{v}");
+    assert!(f("alignment_mean_deg") <= 5.0, "{v}");
+    assert!(f("alignment_p95_deg") <= 12.0, "{v}");
+    assert!(f("edge_length_cv") <= 0.25, "{v}");
+    assert!(f("min_corner_angle_deg") >= 25.0, "{v}");
+    assert!(f("max_corner_angle_deg") <= 155.0, "{v}");
+    assert!(f("hausdorff_relative") <= 0.005, "{v}");
+    assert_eq!(v["flipped_faces"].as_u64(), Some(0));
+    // The scene fixes the five convex corners; the tips of the arches are two of them.
+    assert_eq!(v["supports"]["fixed"].as_array().unwrap().len(), 5, "{v}");
+}
+
 /// The bundled noisy saddle roof remeshed along its principal curvature directions, then
 /// planarized through the written scene: below 2 % planarity (the target) because
 /// principal directions are conjugate.

@@ -23,7 +23,8 @@ pub struct RemeshMetrics {
     /// Cones of the designed cross field (interior vertices of the working mesh).
     pub field_cones: usize,
     /// Angle between edges and the nearest guide direction at their midpoints, over edges
-    /// where the guide is confident and outside the boundary band (degrees).
+    /// where the guide is confident, outside the boundary band and away from the field's
+    /// cones (degrees).
     pub alignment_mean_deg: f64,
     pub alignment_p95_deg: f64,
     pub alignment_max_deg: f64,
@@ -83,14 +84,13 @@ pub struct AlignmentReference<'a> {
     /// Faces within the boundary band (excluded from guide alignment).
     pub in_band: &'a [bool],
     pub field: &'a [DVec3],
+    /// Cone positions of the field, and the distance within which edges are left out of the
+    /// guide alignment.
+    pub cones: &'a [DVec3],
+    pub cone_radius: f64,
 }
 
-pub fn compute(
-    out: &MeshData,
-    input: &MeshData,
-    reference: &AlignmentReference,
-    field_cones: usize,
-) -> RemeshMetrics {
+pub fn compute(out: &MeshData, input: &MeshData, reference: &AlignmentReference) -> RemeshMetrics {
     let (m, p) = (&out.mesh, &out.positions);
     let quads = (0..m.n_faces()).filter(|&f| m.face_degree(f) == 4).count();
     let singular = (0..m.n_vertices())
@@ -110,7 +110,11 @@ pub fn compute(
         let n = reference.normals[f];
         let d = p[b] - p[a];
         field_sum += cross_angle(d, reference.field[f], n).to_degrees();
-        if reference.guide_weight[f] >= CONFIDENT && !reference.in_band[f] {
+        let near_cone = reference
+            .cones
+            .iter()
+            .any(|c| c.distance(mid) < reference.cone_radius);
+        if reference.guide_weight[f] >= CONFIDENT && !reference.in_band[f] && !near_cone {
             guide_angles.push(cross_angle(d, reference.guide[f], n).to_degrees());
         }
     }
@@ -144,7 +148,7 @@ pub fn compute(
         faces: m.n_faces(),
         quad_fraction: quads as f64 / m.n_faces().max(1) as f64,
         singular_vertices: singular,
-        field_cones,
+        field_cones: reference.cones.len(),
         alignment_mean_deg: al_mean,
         alignment_p95_deg: al_p95,
         alignment_max_deg: al_max,

@@ -97,11 +97,13 @@ pub fn remesh(
             boundary_band: band,
         },
     )?;
-    let cones = field
+    let cones: Vec<DVec3> = field
         .vertex_indices(wm, wp)
         .iter()
-        .filter(|&&q| q != 0)
-        .count();
+        .zip(wp)
+        .filter(|(q, _)| **q != 0)
+        .map(|(_, &x)| x)
+        .collect();
     let normals: Vec<DVec3> = (0..wm.n_vertices())
         .map(|v| wm.vertex_normal(wp, v))
         .collect();
@@ -136,7 +138,7 @@ pub fn remesh(
     fill_gaps(&mut ex, &surface, h)?;
     // Shapes settle before the cleanup judges them (filled gaps start as rough triangles).
     if let Ok(d) = MeshData::new(ex.positions.clone(), &ex.faces) {
-        ex.positions = relax(d, &ex, &surface, s.relax).positions;
+        ex.positions = relax(d, &ex, &surface, s.relax, None).positions;
     }
     let mut ex = clean_up(ex, &surface, h, max_degree)?;
     if close_holes(&mut ex, &surface, h)? > 0 {
@@ -148,7 +150,11 @@ pub fn remesh(
         ex = split_into_quads(ex, &surface);
     }
     let data = MeshData::new(ex.positions.clone(), &ex.faces)?;
-    let data = relax(data, &ex, &surface, s.relax);
+    let field_at = |x: DVec3| {
+        tree.closest(x)
+            .map_or(DVec3::X, |c| field.direction(c.triangle))
+    };
+    let data = relax(data, &ex, &surface, s.relax, Some(&field_at));
     let supports = carry_supports(&data, &ex, &w, &surface, supports);
     let in_band = band_faces(wm, wp, band);
     let field_dirs: Vec<DVec3> = (0..wm.n_faces()).map(|f| field.direction(f)).collect();
@@ -159,8 +165,10 @@ pub fn remesh(
         guide_weight: &fg.weight,
         in_band: &in_band,
         field: &field_dirs,
+        cones: &cones,
+        cone_radius: CONE_RADIUS * h,
     };
-    let mut metrics = compute(&data, &w.data, &reference, cones);
+    let mut metrics = compute(&data, &w.data, &reference);
     metrics.seconds = start.elapsed().as_secs_f64();
     Ok(RemeshOutput {
         data,
@@ -290,6 +298,10 @@ fn make_quads(
     quadrangulate(&ex.positions, &ex.normals, repaired.faces, max_degree)
 }
 
+/// Edges this close (× h) to a cone of the field are left out of the guide alignment: the
+/// directions turn around a cone, so no lattice follows them there.
+const CONE_RADIUS: f64 = 1.5;
+
 /// Output vertices closer than this (× h) are one vertex.
 const WELD: f64 = 0.05;
 
@@ -351,17 +363,30 @@ fn split_into_quads(ex: Extracted, surface: &Surface) -> Extracted {
     out
 }
 
-/// Tangential Laplacian relaxation: interior vertices move to the mean of their neighbours
-/// within their tangent plane, boundary vertices along the boundary, corners stay; then back
-/// onto the surface.
-fn relax(mut data: MeshData, ex: &Extracted, surface: &Surface, steps: usize) -> MeshData {
+/// The cross field at a point: one of its unit directions there.
+type FieldAt<'a> = &'a dyn Fn(DVec3) -> DVec3;
+
+/// Tangential relaxation: interior vertices move (halfway, in their tangent plane) to the mean
+/// of where their neighbours put them — each neighbour itself (Laplacian) or, with a `field`,
+/// the neighbour plus the edge projected onto the nearest field direction (so edges turn to
+/// the field); boundary vertices move along the boundary, corners stay; then back onto the
+/// surface.
+fn relax(
+    mut data: MeshData,
+    ex: &Extracted,
+    surface: &Surface,
+    steps: usize,
+    field: Option<FieldAt>,
+) -> MeshData {
     let m = &data.mesh;
+    // In place, vertex by vertex: each move is checked against its neighbours' current
+    // positions, so the quality guard holds (simultaneous moves could jointly pinch a face).
+    let p = &mut data.positions;
     for _ in 0..steps {
-        let p = &data.positions;
-        let next: Vec<DVec3> = (0..m.n_vertices())
-            .map(|v| {
+        for v in 0..m.n_vertices() {
+            let moved = {
                 if ex.corner[v] {
-                    return p[v];
+                    continue;
                 }
                 let nbs = m.vertex_neighbors(v);
                 let boundary = m.is_boundary_vertex(v);
@@ -373,8 +398,24 @@ fn relax(mut data: MeshData, ex: &Extracted, surface: &Surface, steps: usize) ->
                 } else {
                     nbs
                 };
-                let mean = used.iter().map(|&w| p[w]).sum::<DVec3>() / used.len().max(1) as f64;
                 let n = m.vertex_normal(p, v);
+                let target = |w: usize| match field {
+                    Some(at) if !boundary => {
+                        let e = p[v] - p[w];
+                        let d = at(0.5 * (p[v] + p[w]));
+                        let d = (d - n * d.dot(n)).normalize_or_zero();
+                        let t = n.cross(d);
+                        let along = if e.dot(d).abs() >= e.dot(t).abs() {
+                            d
+                        } else {
+                            t
+                        };
+                        p[w] + along * e.dot(along)
+                    }
+                    _ => p[w],
+                };
+                let mean =
+                    used.iter().map(|&w| target(w)).sum::<DVec3>() / used.len().max(1) as f64;
                 let d = mean - p[v];
                 let x = p[v] + 0.5 * (d - n * d.dot(n));
                 let x = if boundary && ex.on_boundary[v] {
@@ -388,23 +429,21 @@ fn relax(mut data: MeshData, ex: &Extracted, surface: &Surface, steps: usize) ->
                     around_quality(m, p, v, p[v], n),
                     around_quality(m, p, v, x, n),
                 );
-                if after >= before.min(GOOD_CORNER) {
-                    x
-                } else {
-                    p[v]
-                }
-            })
-            .collect();
-        data.positions = next;
+                (after >= before.min(GOOD_CORNER)).then_some(x)
+            };
+            if let Some(x) = moved {
+                p[v] = x;
+            }
+        }
     }
     data
 }
 
-/// Corner angle (radians) that smoothing may lower corners to.
+/// Corner quality (radians, see [`around_quality`]) that smoothing may lower corners to.
 const GOOD_CORNER: f64 = std::f64::consts::FRAC_PI_4;
 
-/// Smallest corner angle of the faces around `v` with `v` at `x`; −1 if one of them turns
-/// against the normal `n`.
+/// min(smallest corner angle, π − largest) over the faces around `v` with `v` at `x`; −1 if
+/// one of them turns against the normal `n`.
 fn around_quality(m: &PolyMesh, p: &[DVec3], v: usize, x: DVec3, n: DVec3) -> f64 {
     let at = |u: usize| if u == v { x } else { p[u] };
     let mut worst = f64::INFINITY;
@@ -419,7 +458,9 @@ fn around_quality(m: &PolyMesh, p: &[DVec3], v: usize, x: DVec3, n: DVec3) -> f6
                 at(face[(i + 1) % k]),
             );
             let (u, w) = (a - b, c - b);
-            worst = worst.min(u.cross(w).length().atan2(u.dot(w)));
+            let angle = u.cross(w).length().atan2(u.dot(w));
+            // A corner near 180° is as poor as one near 0° (as in the cleanup's quad score).
+            worst = worst.min(angle).min(std::f64::consts::PI - angle);
             area += b.cross(c);
         }
         if area.dot(n) <= 0.0 {
@@ -458,7 +499,16 @@ fn carry_supports(
                 _ => surface
                     .on_boundary(data.positions[v])
                     .map_or(Support::Free, |b| {
-                        common_support(kinds[b.edge[0]], kinds[b.edge[1]])
+                        // On an end of the edge (a corner made by the gap filling): its support.
+                        let tol = 1e-9 * w.data.diagonal();
+                        let on_end = b
+                            .edge
+                            .into_iter()
+                            .find(|&u| w.data.positions[u].distance(b.point) < tol);
+                        on_end.map_or_else(
+                            || common_support(kinds[b.edge[0]], kinds[b.edge[1]]),
+                            |u| kinds[u],
+                        )
                     }),
             }
         })
