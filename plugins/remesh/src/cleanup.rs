@@ -1564,7 +1564,14 @@ mod tests {
         // Missing normals: positions grow, normals are left as they are.
         let mut p = base.clone();
         let mut n = Vec::new();
-        let out = repair_parity(&mut p, &mut n, faces, 0, &all_ok, &bulged(&base, &asked, 0.25));
+        let out = repair_parity(
+            &mut p,
+            &mut n,
+            faces,
+            0,
+            &all_ok,
+            &bulged(&base, &asked, 0.25),
+        );
         assert_eq!((out.inserted.len(), p.len(), n.len()), (1, 27, 0));
         MeshData::new(p, &out.faces).expect("manifold, consistently oriented");
     }
