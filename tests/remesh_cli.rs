@@ -10,9 +10,22 @@ fn json_of(out: &Output, path: &PathBuf) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
+/// The remeshing issue's targets on a `--json` report: ≥ 97 % quads, alignment mean ≤ 5° and
+/// p95 ≤ 12°, CV ≤ 0.25, corners within 25°–155°, Hausdorff ≤ 0.5 %, nothing flipped.
+fn assert_targets(v: &serde_json::Value) {
+    let f = |k: &str| v[k].as_f64().unwrap();
+    assert!(f("quad_fraction") >= 0.97, "{v}");
+    assert!(f("alignment_mean_deg") <= 5.0, "{v}");
+    assert!(f("alignment_p95_deg") <= 12.0, "{v}");
+    assert!(f("edge_length_cv") <= 0.25, "{v}");
+    assert!(f("min_corner_angle_deg") >= 25.0, "{v}");
+    assert!(f("max_corner_angle_deg") <= 155.0, "{v}");
+    assert!(f("hausdorff_relative") <= 0.005, "{v}");
+    assert_eq!(v["flipped_faces"].as_u64(), Some(0), "{v}");
+}
+
 /// The equilibrium dome remeshed along its principal stress directions: a clean quad grid
-/// that follows them (issue targets: alignment mean ≤ 5°, p95 ≤ 12°, CV ≤ 0.25, angles ≥ 25°,
-/// Hausdorff ≤ 0.5 %).
+/// that follows them.
 #[test]
 fn scene_remeshed_along_principal_stress() {
     let (obj, js, scene) = (tmp("stress.obj"), tmp("stress.json"), tmp("stress.toml"));
@@ -31,14 +44,7 @@ fn scene_remeshed_along_principal_stress() {
         scene.to_str().unwrap(),
     ]);
     let v = json_of(&out, &js);
-    assert!(v["quad_fraction"].as_f64().unwrap() >= 0.97, "{v}");
-    assert!(v["alignment_mean_deg"].as_f64().unwrap() <= 5.0, "{v}");
-    assert!(v["alignment_p95_deg"].as_f64().unwrap() <= 12.0, "{v}");
-    assert!(v["edge_length_cv"].as_f64().unwrap() <= 0.25, "{v}");
-    assert!(v["min_corner_angle_deg"].as_f64().unwrap() >= 25.0, "{v}");
-    assert!(v["max_corner_angle_deg"].as_f64().unwrap() <= 155.0, "{v}");
-    assert!(v["hausdorff_relative"].as_f64().unwrap() <= 0.005, "{v}");
-    assert_eq!(v["flipped_faces"].as_u64(), Some(0));
+    assert_targets(&v);
     // The scene's boundary is supported all round (gliding edges, fixed corners): every output
     // boundary vertex is supported, and
     // nothing inside is (a 12×12-cell grid at edge 2 over 24 m has 48 boundary vertices).
@@ -86,15 +92,7 @@ fn solved_l_shape_remeshed_along_principal_stress() {
         js.to_str().unwrap(),
     ]);
     let v = json_of(&out, &js);
-    let f = |k: &str| v[k].as_f64().unwrap();
-    assert!(f("quad_fraction") >= 0.97, "{v}");
-    assert!(f("alignment_mean_deg") <= 5.0, "{v}");
-    assert!(f("alignment_p95_deg") <= 12.0, "{v}");
-    assert!(f("edge_length_cv") <= 0.25, "{v}");
-    assert!(f("min_corner_angle_deg") >= 25.0, "{v}");
-    assert!(f("max_corner_angle_deg") <= 155.0, "{v}");
-    assert!(f("hausdorff_relative") <= 0.005, "{v}");
-    assert_eq!(v["flipped_faces"].as_u64(), Some(0));
+    assert_targets(&v);
     // The scene fixes the five convex corners; the tips of the arches are two of them.
     assert_eq!(v["supports"]["fixed"].as_array().unwrap().len(), 5, "{v}");
 }

@@ -440,31 +440,12 @@ const SPIKE_DEG: f64 = 10.0;
 pub fn remove_spikes(
     positions: &[DVec3],
     corner: &[bool],
-    mut faces: Vec<Vec<usize>>,
+    faces: Vec<Vec<usize>>,
 ) -> Vec<Vec<usize>> {
     let cos_spike = SPIKE_DEG.to_radians().cos();
-    let mut uses: HashMap<usize, usize> = HashMap::new();
-    for &v in faces.iter().flatten() {
-        *uses.entry(v).or_default() += 1;
-    }
-    for face in &mut faces {
-        let mut i = 0;
-        while face.len() > 3 && i < face.len() {
-            let k = face.len();
-            let (a, b, c) = (face[(i + k - 1) % k], face[i], face[(i + 1) % k]);
-            let (u, w) = (positions[a] - positions[b], positions[c] - positions[b]);
-            let cos = u.dot(w) / (u.length() * w.length()).max(f64::MIN_POSITIVE);
-            let nearer = if u.length() < w.length() { a } else { c };
-            if corner[b] && cos > cos_spike && uses.get(&nearer) == Some(&1) {
-                face.retain(|&v| v != nearer);
-                uses.insert(nearer, 0);
-                i = 0;
-            } else {
-                i += 1;
-            }
-        }
-    }
-    faces
+    drop_lone_vertices(positions, faces, |[a, b, c], cos, [la, lc]| {
+        (corner[b] && cos > cos_spike).then_some(if la < lc { a } else { c })
+    })
 }
 
 /// A corner flatter than this (degrees) at a vertex no other face uses is no corner.
@@ -472,8 +453,21 @@ const FLAT_DEG: f64 = 170.0;
 
 /// Removes vertices that only one face uses and where that face runs straight on (a lattice
 /// point on a straight boundary between two others): the face loses a side that is no side.
-pub fn remove_flat_vertices(positions: &[DVec3], mut faces: Vec<Vec<usize>>) -> Vec<Vec<usize>> {
+pub fn remove_flat_vertices(positions: &[DVec3], faces: Vec<Vec<usize>>) -> Vec<Vec<usize>> {
     let cos_flat = FLAT_DEG.to_radians().cos();
+    drop_lone_vertices(positions, faces, |[_, b, _], cos, _| {
+        (cos < cos_flat).then_some(b)
+    })
+}
+
+/// Walks the corners (a, b, c) of every face of more than three sides; where `pick` (given
+/// the cosine at b and the lengths |ab|, |cb|) names a vertex that no other face uses, that
+/// vertex leaves the face.
+fn drop_lone_vertices(
+    positions: &[DVec3],
+    mut faces: Vec<Vec<usize>>,
+    pick: impl Fn([usize; 3], f64, [f64; 2]) -> Option<usize>,
+) -> Vec<Vec<usize>> {
     let mut uses: HashMap<usize, usize> = HashMap::new();
     for &v in faces.iter().flatten() {
         *uses.entry(v).or_default() += 1;
@@ -485,11 +479,13 @@ pub fn remove_flat_vertices(positions: &[DVec3], mut faces: Vec<Vec<usize>>) -> 
             let (a, b, c) = (face[(i + k - 1) % k], face[i], face[(i + 1) % k]);
             let (u, w) = (positions[a] - positions[b], positions[c] - positions[b]);
             let cos = u.dot(w) / (u.length() * w.length()).max(f64::MIN_POSITIVE);
-            if cos < cos_flat && uses.get(&b) == Some(&1) {
-                face.remove(i);
-                i = 0;
-            } else {
-                i += 1;
+            match pick([a, b, c], cos, [u.length(), w.length()]) {
+                Some(x) if uses.get(&x) == Some(&1) => {
+                    face.retain(|&v| v != x);
+                    uses.insert(x, 0);
+                    i = 0;
+                }
+                _ => i += 1,
             }
         }
     }
