@@ -75,6 +75,93 @@ pub fn quadrangulate(
     work.slots.into_iter().flatten().collect()
 }
 
+/// Absorbs triangles on the boundary into a neighbouring quad: where a `removable` boundary
+/// vertex b (not a corner) lies only on a triangle and a quad that share an edge at b, the two become one quad without b
+/// (b was a vertex of the straight boundary the lattice ran into; the boundary keeps its
+/// shape, one vertex fewer). Only when that quad's corners are within 25°–155°; best first.
+pub fn absorb_boundary_triangles(
+    positions: &[DVec3],
+    normals: &[DVec3],
+    mut faces: Vec<Vec<usize>>,
+    removable: &[bool],
+) -> Vec<Vec<usize>> {
+    let normals = if normals.len() == positions.len() {
+        normals
+    } else {
+        &[]
+    };
+    let geo = Geometry {
+        positions,
+        normals,
+        extra: None,
+    };
+    let valid = |f: &[usize]| {
+        f.iter()
+            .all(|&v| v < positions.len() && v < removable.len())
+    };
+    let mut around: HashMap<usize, Vec<usize>> = HashMap::new();
+    let mut owner: HashMap<(usize, usize), usize> = HashMap::new();
+    for (f, face) in faces.iter().enumerate().filter(|(_, f)| valid(f)) {
+        for k in 0..face.len() {
+            around.entry(face[k]).or_default().push(f);
+            owner.insert((face[k], face[(k + 1) % face.len()]), f);
+        }
+    }
+    // (score, triangle, quad, the merged quad)
+    let mut candidates: Vec<(f64, usize, usize, [usize; 4])> = Vec::new();
+    for (t, tri) in faces.iter().enumerate() {
+        if tri.len() != 3 || !valid(tri) {
+            continue;
+        }
+        for k in 0..3 {
+            let b = tri[k];
+            let Some(fs) = around.get(&b) else { continue };
+            if !removable[b] || fs.len() != 2 {
+                continue;
+            }
+            let q = if fs[0] == t { fs[1] } else { fs[0] };
+            if faces[q].len() != 4 {
+                continue;
+            }
+            // The shared edge at b, either way round.
+            let (prev, next) = (tri[(k + 2) % 3], tri[(k + 1) % 3]);
+            let shared = [(b, next), (prev, b)]
+                .into_iter()
+                .find(|&(u, v)| owner.get(&(v, u)) == Some(&q));
+            let Some(edge) = shared else { continue };
+            let Some(poly) = merged_polygon(tri, &faces[q], edge) else {
+                continue;
+            };
+            let quad: Vec<usize> = poly.into_iter().filter(|&v| v != b).collect();
+            let Ok(quad) = <[usize; 4]>::try_from(quad) else {
+                continue;
+            };
+            let score = geo.quad_score(quad);
+            if score >= MIN_ANGLE {
+                candidates.push((score, t, q, quad));
+            }
+        }
+    }
+    candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then((a.1, a.2).cmp(&(b.1, b.2))));
+    let mut used = vec![false; faces.len()];
+    let mut gone = vec![false; faces.len()];
+    for (_, t, q, quad) in candidates {
+        if used[t] || used[q] {
+            continue;
+        }
+        used[t] = true;
+        used[q] = true;
+        gone[t] = true;
+        faces[q] = quad.to_vec();
+    }
+    faces
+        .into_iter()
+        .zip(gone)
+        .filter(|(_, g)| !g)
+        .map(|(f, _)| f)
+        .collect()
+}
+
 /// Positions and (possibly empty) vertex normals.
 struct Geometry<'a> {
     positions: &'a [DVec3],
@@ -1201,6 +1288,30 @@ mod tests {
         faces.push(vec![2, 1, 25]);
         MeshData::new(p.clone(), &faces).expect("valid test mesh");
         (p, faces)
+    }
+
+    #[test]
+    fn boundary_triangle_is_absorbed_into_its_quad() {
+        // Triangle 0 1 4 beside the unit square 1 2 3 4; 1 lies on the straight bottom side.
+        let p = xy(&[[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.0, 1.0], [1.0, 1.0]]);
+        let faces = vec![vec![0, 1, 4], vec![1, 2, 3, 4]];
+        let removable = [false, true, true, false, false];
+        let out = absorb_boundary_triangles(&p, &up(5), faces.clone(), &removable);
+        // One quad (0,0) (2,0) (2,1) (1,1): corners 45°, 90°, 90°, 135°.
+        assert_eq!(out.len(), 1);
+        assert_eq!(canonical(&out[0]), canonical(&[2, 3, 4, 0]));
+        assert!((min_angle_deg(&p, &out[0]) - 45.0).abs() < 1e-9);
+        assert!((max_angle_deg(&p, &out[0]) - 135.0).abs() < 1e-9);
+        // Vertex 1 a corner of the design: it stays, and so does the triangle.
+        let out = absorb_boundary_triangles(&p, &up(5), faces.clone(), &[false; 5]);
+        assert_eq!(out, faces);
+        // A merge whose quad would be too sharp is refused: the triangle's apex far out.
+        let mut q = p.clone();
+        q[0] = DVec3::new(-6.0, 0.0, 0.0);
+        assert_eq!(
+            absorb_boundary_triangles(&q, &up(5), faces.clone(), &removable),
+            faces
+        );
     }
 
     #[test]

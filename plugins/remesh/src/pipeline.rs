@@ -2,7 +2,7 @@
 //! reprojection → metrics.
 
 use crate::RemeshError;
-use crate::cleanup::{quadrangulate, repair_parity};
+use crate::cleanup::{absorb_boundary_triangles, quadrangulate, repair_parity};
 use crate::closest::TriangleTree;
 use crate::extract::{
     Extracted, compact, extract, manifold_faces, remove_flat_vertices, remove_slivers,
@@ -251,6 +251,10 @@ fn clean_up(
         let faces = remove_slivers(&ex.positions, std::mem::take(&mut ex.faces));
         let faces = remove_valence_two(faces);
         let faces = remove_flat_vertices(&ex.positions, faces);
+        let removable: Vec<bool> = (0..ex.positions.len())
+            .map(|v| ex.on_boundary[v] && !ex.corner[v])
+            .collect();
+        let faces = absorb_boundary_triangles(&ex.positions, &ex.normals, faces, &removable);
         let faces: Vec<Vec<usize>> = make_quads(&mut ex, faces, surface, max_degree)
             .into_iter()
             .flat_map(|f| split_large(f, max_degree))

@@ -406,10 +406,10 @@ fn acute_corners_are_filled_and_kept() {
     let m = &r.metrics;
     print("rhombus", m);
     assert!(m.hausdorff_relative <= 0.005, "{}", m.hausdorff_relative);
-    // Below the 97 % (94.5 % measured): where a lattice line meets a side at 60° it
-    // ends in a triangle on that side, and no pairing of those triangles keeps every corner
+    // Below the 97 % (96.1 % measured): where a lattice line meets a side at 60° it
+    // can end in a triangle, and not every such triangle pairs or merges with corners kept
     // within 25°–155°.
-    assert!(m.quad_fraction >= 0.93, "{}", m.quad_fraction);
+    assert!(m.quad_fraction >= 0.95, "{}", m.quad_fraction);
     assert!(m.min_corner_angle_deg >= 25.0, "{}", m.min_corner_angle_deg);
     assert!(
         m.max_corner_angle_deg <= 155.0,
