@@ -310,7 +310,7 @@ const CONE_RADIUS: f64 = 1.5;
 const WELD: f64 = 0.05;
 
 /// Longest chain of quads an odd face is merged through to reach its partner.
-const PARITY_PATH: usize = 3;
+const PARITY_PATH: usize = 6;
 
 /// Every face split at its centroid and edge midpoints: n-gon → n quads.
 fn split_into_quads(ex: Extracted, surface: &Surface) -> Extracted {

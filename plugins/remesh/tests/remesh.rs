@@ -432,3 +432,27 @@ fn acute_corners_are_filled_and_kept() {
         );
     }
 }
+
+/// A roof over a circle: the boundary turns a full turn against the roof's fixed principal
+/// directions, so the field needs its four cones (Poincaré–Hopf), and the lattice meets the
+/// boundary at every angle.
+#[test]
+fn roof_over_a_circle() {
+    let mut d = nervi_core::mesh::primitives::disk(5.0, 25, 120);
+    lift(&mut d, paraboloid_height(-0.06, -0.025));
+    let h = 0.5;
+    let r = remesh(&d, &CURVATURE, &[], &RemeshSettings::new(h)).unwrap();
+    let m = &r.metrics;
+    print("circle", m);
+    assert_eq!(m.field_cones, 4);
+    // Where lattice lines end on the oblique boundary some triangles stay: 96.5–98.2 % quads
+    // over seven resolutions of this disk (96.9 % here), just under the 97 %.
+    assert!(m.quad_fraction >= 0.96, "{}", m.quad_fraction);
+    assert!(m.alignment_mean_deg <= 5.0, "{}", m.alignment_mean_deg);
+    assert!(m.alignment_p95_deg <= 12.0, "{}", m.alignment_p95_deg);
+    assert!(m.edge_length_cv <= 0.25);
+    assert!(m.min_corner_angle_deg >= 25.0 && m.max_corner_angle_deg <= 155.0);
+    assert!(m.hausdorff_relative <= 0.005);
+    assert_eq!(m.flipped_faces, 0);
+    assert_boundary_preserved("circle", &d, &r);
+}
