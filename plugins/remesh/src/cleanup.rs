@@ -162,6 +162,143 @@ pub fn absorb_boundary_triangles(
         .collect()
 }
 
+/// Collapses a boundary edge of odd faces (triangles, pentagons): its two ends become one
+/// vertex (at `boundary_point(u, v)`, or on the end that is a `corner`); a triangle vanishes, a
+/// pentagon becomes a quad, the neighbours keep their degree — a lattice line that ended on the
+/// boundary now ends in a boundary vertex. Only where the two ends share no neighbour but a
+/// triangle's apex, and every quad around keeps its corners within 25°–155°; best first.
+/// Moves `positions`.
+pub fn collapse_odd_boundary_edges(
+    positions: &mut [DVec3],
+    normals: &[DVec3],
+    mut faces: Vec<Vec<usize>>,
+    removable: &[bool],
+    corner: &[bool],
+    boundary_point: &dyn Fn(usize, usize) -> DVec3,
+) -> Vec<Vec<usize>> {
+    let n = positions.len();
+    let valid = |f: &[usize]| {
+        f.iter()
+            .all(|&v| v < n && v < removable.len() && v < corner.len())
+    };
+    let mut directed: HashMap<(usize, usize), usize> = HashMap::new();
+    let mut around: Vec<Vec<usize>> = vec![Vec::new(); n];
+    let mut neighbours: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for (f, face) in faces.iter().enumerate().filter(|(_, f)| valid(f)) {
+        for k in 0..face.len() {
+            let (a, b) = (face[k], face[(k + 1) % face.len()]);
+            directed.insert((a, b), f);
+            around[a].push(f);
+            neighbours[a].push(b);
+            neighbours[b].push(a);
+        }
+    }
+    // (score, triangle, kept vertex, dropped vertex, new position of the kept one)
+    let mut candidates: Vec<(f64, usize, usize, usize, DVec3)> = Vec::new();
+    for (t, tri) in faces.iter().enumerate() {
+        let d = tri.len();
+        if !(d == 3 || d == 5) || !valid(tri) {
+            continue;
+        }
+        for k in 0..d {
+            let (u, v) = (tri[k], tri[(k + 1) % d]);
+            // Both ends on the input boundary (a corner stays where it is), one free to move.
+            let on = |x: usize| removable[x] || corner[x];
+            if directed.contains_key(&(v, u))
+                || !(on(u) && on(v))
+                || !(removable[u] || removable[v])
+            {
+                continue;
+            }
+            let common = neighbours[u]
+                .iter()
+                .filter(|x| **x != v && neighbours[v].contains(x))
+                .collect::<std::collections::BTreeSet<_>>();
+            let apex = (d == 3).then(|| tri[(k + 2) % 3]);
+            let link_ok = match apex {
+                Some(w) => common.len() == 1 && common.contains(&w),
+                None => common.is_empty(),
+            };
+            if !link_ok {
+                continue;
+            }
+            let (keep, drop, at) = match (removable[u], removable[v]) {
+                (true, true) => (u, v, boundary_point(u, v)),
+                (false, _) => (u, v, positions[u]),
+                (_, false) => (v, u, positions[v]),
+            };
+            if !at.is_finite() {
+                continue;
+            }
+            let mut moved = positions.to_vec();
+            moved[keep] = at;
+            let geo = Geometry {
+                positions: &moved,
+                normals: if normals.len() == n { normals } else { &[] },
+                extra: None,
+            };
+            let affected: Vec<usize> = around[u]
+                .iter()
+                .chain(&around[v])
+                .copied()
+                .filter(|&f| f != t || d > 3)
+                .collect::<std::collections::BTreeSet<_>>()
+                .into_iter()
+                .collect();
+            let score = affected
+                .iter()
+                .map(|&f| {
+                    let mut face: Vec<usize> = faces[f]
+                        .iter()
+                        .map(|&x| if x == drop { keep } else { x })
+                        .collect();
+                    face.dedup();
+                    if face.len() > 1 && face.first() == face.last() {
+                        face.pop();
+                    }
+                    match <[usize; 4]>::try_from(face) {
+                        Ok(q) => geo.quad_score(q),
+                        Err(_) => f64::NEG_INFINITY,
+                    }
+                })
+                .fold(f64::INFINITY, f64::min);
+            if score >= MIN_ANGLE {
+                candidates.push((score, t, keep, drop, at));
+            }
+        }
+    }
+    candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then((a.1, a.2).cmp(&(b.1, b.2))));
+    let mut touched = vec![false; faces.len()];
+    let mut gone = vec![false; faces.len()];
+    for (_, t, keep, drop, at) in candidates {
+        let affected: Vec<usize> = around[keep].iter().chain(&around[drop]).copied().collect();
+        if affected.iter().any(|&f| touched[f]) {
+            continue;
+        }
+        for &f in &affected {
+            touched[f] = true;
+            let face = &mut faces[f];
+            for x in face.iter_mut() {
+                if *x == drop {
+                    *x = keep;
+                }
+            }
+            face.dedup();
+            if face.len() > 1 && face.first() == face.last() {
+                face.pop();
+            }
+        }
+        gone[t] = faces[t].len() < 3;
+        positions[keep] = at;
+    }
+    faces
+        .into_iter()
+        .zip(gone)
+        .filter(|(_, g)| !g)
+        .map(|(f, _)| f)
+        .collect()
+}
+
 /// Positions and (possibly empty) vertex normals.
 struct Geometry<'a> {
     positions: &'a [DVec3],
@@ -1312,6 +1449,58 @@ mod tests {
             absorb_boundary_triangles(&q, &up(5), faces.clone(), &removable),
             faces
         );
+    }
+
+    #[test]
+    fn odd_faces_collapse_their_boundary_edge() {
+        // The bottom y = 0 is boundary; the triangle 1 2 5 sits on it between two quads that
+        // share its sides 1–5 and 2–5: a lattice line ending on the boundary.
+        let p = xy(&[
+            [0.0, 0.0],
+            [1.0, 0.0],
+            [1.6, 0.0],
+            [2.6, 0.0],
+            [0.0, 1.0],
+            [1.3, 1.0],
+            [2.6, 1.0],
+        ]);
+        let faces = vec![vec![0, 1, 5, 4], vec![1, 2, 5], vec![2, 3, 6, 5]];
+        let removable = [false, true, true, false, false, false, false];
+        let corner = [true, false, false, true, false, false, false];
+        let mut q = p.clone();
+        let out = collapse_odd_boundary_edges(
+            &mut q,
+            &up(7),
+            faces.clone(),
+            &removable,
+            &corner,
+            &|a, b| (p[a] + p[b]) / 2.0,
+        );
+        // 1 and 2 become one vertex at (1.3, 0): two quads, the triangle gone.
+        assert_eq!(out.len(), 2, "{out:?}");
+        assert!(out.iter().all(|f| f.len() == 4));
+        let kept = out[0][1];
+        assert!(out[1].contains(&kept) && !out.iter().flatten().any(|&v| v == 3 - kept));
+        assert!(q[kept].distance(DVec3::new(1.3, 0.0, 0.0)) < 1e-12);
+        assert!(
+            out.iter()
+                .all(|f| min_angle_deg(&q, f) >= 25.0 && max_angle_deg(&q, f) <= 155.0)
+        );
+        MeshData::new(q.clone(), &out)
+            .map_err(|e| e.to_string())
+            .ok();
+        // With both ends corners nothing may move.
+        let mut q = p.clone();
+        let fixed = collapse_odd_boundary_edges(
+            &mut q,
+            &up(7),
+            faces.clone(),
+            &[false; 7],
+            &[true; 7],
+            &|a, b| (p[a] + p[b]) / 2.0,
+        );
+        assert_eq!(fixed, faces);
+        assert_eq!(q, p);
     }
 
     #[test]

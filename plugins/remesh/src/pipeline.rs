@@ -2,7 +2,9 @@
 //! reprojection → metrics.
 
 use crate::RemeshError;
-use crate::cleanup::{absorb_boundary_triangles, quadrangulate, repair_parity};
+use crate::cleanup::{
+    absorb_boundary_triangles, collapse_odd_boundary_edges, quadrangulate, repair_parity,
+};
 use crate::closest::TriangleTree;
 use crate::extract::{
     Extracted, compact, extract, manifold_faces, remove_flat_vertices, remove_slivers,
@@ -251,14 +253,7 @@ fn clean_up(
         let faces = remove_slivers(&ex.positions, std::mem::take(&mut ex.faces));
         let faces = remove_valence_two(faces);
         let faces = remove_flat_vertices(&ex.positions, faces);
-        let removable: Vec<bool> = (0..ex.positions.len())
-            .map(|v| ex.on_boundary[v] && !ex.corner[v])
-            .collect();
-        let faces = absorb_boundary_triangles(&ex.positions, &ex.normals, faces, &removable);
-        let faces: Vec<Vec<usize>> = make_quads(&mut ex, faces, surface, max_degree)
-            .into_iter()
-            .flat_map(|f| split_large(f, max_degree))
-            .collect();
+        let faces = make_quads(&mut ex, faces, surface, max_degree);
         ex.faces = manifold_faces(ex.positions.len(), faces);
         weld(&mut ex, WELD * h);
         ex = compact(ex)?;
@@ -272,14 +267,32 @@ fn clean_up(
 /// Most rounds of [`clean_up`].
 const CLEANUP_ROUNDS: usize = 4;
 
-/// Odd faces paired through short quad paths, or with a boundary edge that gets a new
-/// vertex on the input boundary; even faces split into quads.
+/// Odd faces made even: absorbed into a quad or collapsed onto the boundary where they touch
+/// it, paired through short quad paths, or with a boundary edge that gets a new vertex on the
+/// input boundary; even faces split into quads; faces over `max_degree` fanned.
 fn make_quads(
     ex: &mut Extracted,
     faces: Vec<Vec<usize>>,
     surface: &Surface,
     max_degree: usize,
 ) -> Vec<Vec<usize>> {
+    let removable: Vec<bool> = (0..ex.positions.len())
+        .map(|v| ex.on_boundary[v] && !ex.corner[v])
+        .collect();
+    let faces = absorb_boundary_triangles(&ex.positions, &ex.normals, faces, &removable);
+    let before_move = ex.positions.clone();
+    let on_input = |a: usize, b: usize| {
+        let mid = 0.5 * (before_move[a] + before_move[b]);
+        surface.on_boundary(mid).map_or(mid, |hit| hit.point)
+    };
+    let faces = collapse_odd_boundary_edges(
+        &mut ex.positions,
+        &ex.normals,
+        faces,
+        &removable,
+        &ex.corner,
+        &on_input,
+    );
     let on_boundary = ex.on_boundary.clone();
     let positions = ex.positions.clone();
     let repaired = repair_parity(
@@ -300,6 +313,9 @@ fn make_quads(
     }
     // Even faces the repair left whole (no good split) but over the degree limit.
     quadrangulate(&ex.positions, &ex.normals, repaired.faces, max_degree)
+        .into_iter()
+        .flat_map(|f| split_large(f, max_degree))
+        .collect()
 }
 
 /// Edges this close (× h) to a cone of the field are left out of the guide alignment: the
