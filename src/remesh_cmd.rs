@@ -383,6 +383,7 @@ pub fn metrics_json(m: &RemeshMetrics) -> Value {
         "max_corner_angle_deg": m.max_corner_angle_deg,
         "hausdorff_relative": m.hausdorff_relative,
         "flipped_faces": m.flipped_faces,
+        "folded_vertices": m.folded_vertices,
         "seconds": m.seconds,
     })
 }

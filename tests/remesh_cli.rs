@@ -22,6 +22,7 @@ fn assert_targets(v: &serde_json::Value) {
     assert!(f("max_corner_angle_deg") <= 155.0, "{v}");
     assert!(f("hausdorff_relative") <= 0.005, "{v}");
     assert_eq!(v["flipped_faces"].as_u64(), Some(0), "{v}");
+    assert_eq!(v["folded_vertices"].as_u64(), Some(0), "{v}");
 }
 
 /// The equilibrium dome remeshed along its principal stress directions: a clean quad grid

@@ -42,6 +42,9 @@ pub struct RemeshMetrics {
     pub hausdorff_relative: f64,
     /// Faces whose normal points against the input's at their centroid.
     pub flipped_faces: usize,
+    /// Interior vertices whose faces fold over each other (see [`is_folded`]): overlaps that
+    /// keep every face the right way up.
+    pub folded_vertices: usize,
     pub seconds: f64,
 }
 
@@ -54,7 +57,8 @@ impl std::fmt::Display for RemeshMetrics {
             "vertices {}\nfaces {}\nquad fraction {:.2} %\nsingular vertices {}\nfield cones {}\n\
              alignment mean / p95 / max {:.2} / {:.2} / {:.2} ° ({} edges)\n\
              edge length mean {:.4}, cv {:.3}\nmin / max corner angle {:.1} / {:.1} °\n\
-             Hausdorff {:.3} % of the diagonal\nflipped faces {}\ntime {:.2} s\n",
+             Hausdorff {:.3} % of the diagonal\nflipped faces {}\nfolded vertices {}\n\
+             time {:.2} s\n",
             m.vertices,
             m.faces,
             100.0 * m.quad_fraction,
@@ -70,6 +74,7 @@ impl std::fmt::Display for RemeshMetrics {
             m.max_corner_angle_deg,
             100.0 * m.hausdorff_relative,
             m.flipped_faces,
+            m.folded_vertices,
             m.seconds
         )
     }
@@ -160,8 +165,35 @@ pub fn compute(out: &MeshData, input: &MeshData, reference: &AlignmentReference)
         max_corner_angle_deg: max_angle,
         hausdorff_relative: hausdorff(out, input, reference.tree) / input.diagonal(),
         flipped_faces: flipped,
+        folded_vertices: (0..m.n_vertices()).filter(|&v| is_folded(m, p, v)).count(),
         seconds: 0.0,
     }
+}
+
+/// Whether the faces around interior vertex `v` overlap: in the tangent plane their corners at
+/// `v` must all turn counter-clockwise and add up to one turn (give or take 90°, room for the
+/// surface's own angle defect).
+pub fn is_folded(m: &PolyMesh, p: &[DVec3], v: usize) -> bool {
+    if m.is_boundary_vertex(v) {
+        return false;
+    }
+    let n = m.vertex_normal(p, v);
+    let mut total = 0.0;
+    for h in m.vertex_outgoing(v) {
+        if m.he_face(h).is_none() {
+            continue;
+        }
+        let (a, b) = (
+            p[m.he_target(h)] - p[v],
+            p[m.he_origin(m.he_prev(h))] - p[v],
+        );
+        let signed = a.cross(b).dot(n).atan2(a.dot(b));
+        if signed <= 0.0 {
+            return true;
+        }
+        total += signed;
+    }
+    (total - std::f64::consts::TAU).abs() > std::f64::consts::FRAC_PI_2
 }
 
 /// Valence of `v` in a regular quad grid with the same boundary angle.
@@ -198,4 +230,24 @@ pub fn hausdorff(out: &MeshData, input: &MeshData, input_tree: &TriangleTree) ->
             .fold(0.0, f64::max)
     };
     one(samples(out), input_tree).max(one(samples(input), &out_tree))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nervi_core::mesh::primitives::quad_grid;
+
+    #[test]
+    fn a_vertex_pushed_past_its_ring_folds_its_faces() {
+        // 2 × 2 unit quads: the centre vertex 4 is the only interior one.
+        let mut d = quad_grid(2, 2, 2.0, 2.0);
+        assert!(!is_folded(&d.mesh, &d.positions, 4));
+        // Moved within its ring: still a proper fan.
+        d.positions[4].x += 0.5;
+        assert!(!is_folded(&d.mesh, &d.positions, 4));
+        // Moved past the ring's right side: two faces turn back over the others. (The normal
+        // is the area-weighted one, so the faces' own orientation test may still pass.)
+        d.positions[4].x += 1.0;
+        assert!(is_folded(&d.mesh, &d.positions, 4));
+    }
 }

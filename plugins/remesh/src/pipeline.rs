@@ -13,7 +13,7 @@ use crate::extract::{
 use crate::field::{FieldSettings, boundary_band, design_cross_field, vertex_directions};
 use crate::fill::{close_holes, fill_gaps};
 use crate::guide::{Guide, face_guide};
-use crate::metrics::{AlignmentReference, RemeshMetrics, compute, triangles};
+use crate::metrics::{AlignmentReference, RemeshMetrics, compute, is_folded, triangles};
 use crate::position::{LatticeFrames, Pin, solve_positions};
 use crate::prepare::{Working, working_mesh};
 use crate::surface::Surface;
@@ -404,55 +404,61 @@ fn relax(
     let p = &mut data.positions;
     for _ in 0..steps {
         for v in 0..m.n_vertices() {
-            let moved = {
-                if ex.corner[v] {
-                    continue;
-                }
-                let nbs = m.vertex_neighbors(v);
-                let boundary = m.is_boundary_vertex(v);
-                let used: Vec<usize> = if boundary {
-                    nbs.iter()
-                        .copied()
-                        .filter(|&w| m.find_edge(v, w).is_some_and(|e| m.is_boundary_edge(e)))
-                        .collect()
-                } else {
-                    nbs
-                };
-                let n = m.vertex_normal(p, v);
-                let target = |w: usize| match field {
-                    Some(at) if !boundary => {
-                        let e = p[v] - p[w];
-                        let d = at(0.5 * (p[v] + p[w]));
-                        let d = (d - n * d.dot(n)).normalize_or_zero();
-                        let t = n.cross(d);
-                        let along = if e.dot(d).abs() >= e.dot(t).abs() {
-                            d
-                        } else {
-                            t
-                        };
-                        p[w] + along * e.dot(along)
-                    }
-                    _ => p[w],
-                };
-                let mean =
-                    used.iter().map(|&w| target(w)).sum::<DVec3>() / used.len().max(1) as f64;
-                let d = mean - p[v];
-                let x = p[v] + 0.5 * (d - n * d.dot(n));
-                let x = if boundary && ex.on_boundary[v] {
-                    surface.on_boundary(x).map_or(x, |b| b.point)
-                } else {
-                    surface.on_surface(x)
-                };
-                // Smoothing must not fold or pinch what it smooths (irregular vertices pull
-                // hard): keep a move only if the faces around stay as good or good enough.
-                let (before, after) = (
-                    around_quality(m, p, v, p[v], n),
-                    around_quality(m, p, v, x, n),
-                );
-                (after >= before.min(GOOD_CORNER)).then_some(x)
+            if ex.corner[v] {
+                continue;
+            }
+            let nbs = m.vertex_neighbors(v);
+            let boundary = m.is_boundary_vertex(v);
+            let fan: Vec<usize> = std::iter::once(v).chain(nbs.iter().copied()).collect();
+            let folds = |p: &[DVec3]| fan.iter().filter(|&&u| is_folded(m, p, u)).count();
+            // Before the cleanup (no field) folds are the cleanup's to remove, not to smooth.
+            let folded = if field.is_some() { folds(p) } else { 0 };
+            let used: Vec<usize> = if boundary {
+                nbs.iter()
+                    .copied()
+                    .filter(|&w| m.find_edge(v, w).is_some_and(|e| m.is_boundary_edge(e)))
+                    .collect()
+            } else {
+                nbs
             };
-            if let Some(x) = moved {
-                p[v] = x;
+            let n = m.vertex_normal(p, v);
+            // A folded fan is unfolded first: the plain mean of the ring, all the way.
+            let target = |w: usize| match field {
+                Some(at) if !boundary && folded == 0 => {
+                    let e = p[v] - p[w];
+                    let d = at(0.5 * (p[v] + p[w]));
+                    let d = (d - n * d.dot(n)).normalize_or_zero();
+                    let t = n.cross(d);
+                    let along = if e.dot(d).abs() >= e.dot(t).abs() {
+                        d
+                    } else {
+                        t
+                    };
+                    p[w] + along * e.dot(along)
+                }
+                _ => p[w],
+            };
+            let mean = used.iter().map(|&w| target(w)).sum::<DVec3>() / used.len().max(1) as f64;
+            let d = mean - p[v];
+            let step = if folded > 0 { 1.0 } else { 0.5 };
+            let x = p[v] + step * (d - n * d.dot(n));
+            let x = if boundary && ex.on_boundary[v] {
+                surface.on_boundary(x).map_or(x, |b| b.point)
+            } else {
+                surface.on_surface(x)
+            };
+            // Smoothing must not fold or pinch what it smooths (irregular vertices pull hard):
+            // a move is kept if it unfolds, or folds nothing and leaves the faces around as
+            // good or good enough.
+            let before = around_quality(m, p, v, p[v], n);
+            let old = p[v];
+            p[v] = x;
+            let folded_after = if field.is_some() { folds(p) } else { 0 };
+            let after = around_quality(m, p, v, x, n);
+            let keep = (folded_after < folded && after > 0.0)
+                || (folded_after <= folded && after >= before.min(GOOD_CORNER));
+            if !keep {
+                p[v] = old;
             }
         }
     }

@@ -59,6 +59,7 @@ fn assert_targets(name: &str, r: &RemeshOutput, h: f64) {
         m.hausdorff_relative
     );
     assert_eq!(m.flipped_faces, 0, "{name}");
+    assert_eq!(m.folded_vertices, 0, "{name}");
 }
 
 /// Output boundary vertices lie on the input boundary, and the topology is a disk like it.
@@ -379,6 +380,7 @@ fn noisy_domes_give_clean_grids() {
         assert!(m.edge_length_cv <= 0.1, "{name}: cv {}", m.edge_length_cv);
         assert!(m.min_corner_angle_deg >= 60.0, "{name}");
         assert_eq!(m.flipped_faces, 0, "{name}");
+        assert_eq!(m.folded_vertices, 0, "{name}");
         // The input's own noise (up to 0.17 m off its smooth surface on the dome, 0.35 % of
         // the diagonal) bounds how close a smooth coarser mesh can be.
         assert!(
@@ -417,6 +419,7 @@ fn acute_corners_are_filled_and_kept() {
         m.max_corner_angle_deg
     );
     assert_eq!(m.flipped_faces, 0);
+    assert_eq!(m.folded_vertices, 0);
     assert_boundary_preserved("rhombus", &input, &r);
     for &corner in &[0usize, 30, 30 * 31, 31 * 31 - 1] {
         let x = input.positions[corner];
@@ -455,5 +458,6 @@ fn roof_over_a_circle() {
     assert!(m.min_corner_angle_deg >= 25.0 && m.max_corner_angle_deg <= 155.0);
     assert!(m.hausdorff_relative <= 0.005);
     assert_eq!(m.flipped_faces, 0);
+    assert_eq!(m.folded_vertices, 0);
     assert_boundary_preserved("circle", &d, &r);
 }
