@@ -27,6 +27,24 @@ pub struct Extracted {
     pub corner: Vec<bool>,
 }
 
+impl Extracted {
+    /// Flags of a vertex already appended to `positions` and `normals` (e.g. by the cleanup):
+    /// no working-mesh members.
+    pub fn push_flags(&mut self, on_boundary: bool, corner: bool) {
+        self.members.push(Vec::new());
+        self.on_boundary.push(on_boundary);
+        self.corner.push(corner);
+    }
+
+    /// A new output vertex that holds no working-mesh vertex; returns its index.
+    pub fn push_vertex(&mut self, x: DVec3, n: DVec3, on_boundary: bool, corner: bool) -> usize {
+        self.positions.push(x);
+        self.normals.push(n);
+        self.push_flags(on_boundary, corner);
+        self.positions.len() - 1
+    }
+}
+
 struct UnionFind(Vec<usize>);
 
 impl UnionFind {

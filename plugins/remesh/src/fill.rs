@@ -166,21 +166,12 @@ fn fill_one(ex: &mut Extracted, surface: &Surface, chain: &[usize], h: f64) {
                     lp: pa.lp,
                     s: pa.s + d,
                 });
-                arc.push(push_vertex(ex, x, normal, k == pieces));
+                arc.push(ex.push_vertex(x, normal, true, k == pieces));
             }
         }
         from = to;
     }
     triangulate_gap(ex, chain, &arc, normal);
-}
-
-fn push_vertex(ex: &mut Extracted, x: DVec3, n: DVec3, corner: bool) -> usize {
-    ex.positions.push(x);
-    ex.normals.push(n);
-    ex.members.push(Vec::new());
-    ex.on_boundary.push(true);
-    ex.corner.push(corner);
-    ex.positions.len() - 1
 }
 
 /// Triangulates the gap polygon between `inner` (output side) and `outer` (input boundary

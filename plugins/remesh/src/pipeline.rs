@@ -146,8 +146,7 @@ pub fn remesh(
     if close_holes(&mut ex, &surface, h)? > 0 {
         ex = clean_up(ex, &surface, h, max_degree)?;
     }
-    weld(&mut ex, WELD * h);
-    let mut ex = compact(ex)?;
+    // (`clean_up` ends with a weld and a compaction.)
     if s.pure_quad {
         ex = split_into_quads(ex, &surface);
     }
@@ -280,36 +279,31 @@ fn make_quads(
         .map(|v| ex.on_boundary[v] && !ex.corner[v])
         .collect();
     let faces = absorb_boundary_triangles(&ex.positions, &ex.normals, faces, &removable);
-    let before_move = ex.positions.clone();
-    let on_input = |a: usize, b: usize| {
-        let mid = 0.5 * (before_move[a] + before_move[b]);
-        surface.on_boundary(mid).map_or(mid, |hit| hit.point)
-    };
+    // Where a new boundary vertex between a and b goes (positions as they were before the
+    // call that asks: both calls below move or add vertices).
+    let midpoint_on_input =
+        |p: &[DVec3], a: usize, b: usize| surface.onto_boundary(0.5 * (p[a] + p[b]));
+    let before = ex.positions.clone();
     let faces = collapse_odd_boundary_edges(
         &mut ex.positions,
         &ex.normals,
         faces,
         &removable,
         &ex.corner,
-        &on_input,
+        &|a, b| midpoint_on_input(&before, a, b),
     );
     let on_boundary = ex.on_boundary.clone();
-    let positions = ex.positions.clone();
+    let before = ex.positions.clone();
     let repaired = repair_parity(
         &mut ex.positions,
         &mut ex.normals,
         faces,
         PARITY_PATH,
         &|a, b| on_boundary[a] && on_boundary[b],
-        &|a, b| {
-            let mid = 0.5 * (positions[a] + positions[b]);
-            surface.on_boundary(mid).map_or(mid, |hit| hit.point)
-        },
+        &|a, b| midpoint_on_input(&before, a, b),
     );
     for _ in &repaired.inserted {
-        ex.members.push(Vec::new());
-        ex.on_boundary.push(true);
-        ex.corner.push(false);
+        ex.push_flags(true, false);
     }
     // Even faces the repair left whole (no good split) but over the degree limit.
     quadrangulate(&ex.positions, &ex.normals, repaired.faces, max_degree)
@@ -341,14 +335,6 @@ fn split_into_quads(ex: Extracted, surface: &Surface) -> Extracted {
             *count.entry((a.min(b), a.max(b))).or_default() += 1;
         }
     }
-    let push = |out: &mut Extracted, x: DVec3, n: DVec3, boundary: bool| {
-        out.positions.push(x);
-        out.normals.push(n);
-        out.members.push(Vec::new());
-        out.on_boundary.push(boundary);
-        out.corner.push(false);
-        out.positions.len() - 1
-    };
     for f in &ex.faces {
         let k = f.len();
         let c = f.iter().map(|&v| ex.positions[v]).sum::<DVec3>() / k as f64;
@@ -357,7 +343,7 @@ fn split_into_quads(ex: Extracted, surface: &Surface) -> Extracted {
             .map(|&v| ex.normals[v])
             .sum::<DVec3>()
             .normalize_or_zero();
-        let centre = push(&mut out, surface.on_surface(c), n, false);
+        let centre = out.push_vertex(surface.on_surface(c), n, false, false);
         let mids: Vec<usize> = (0..k)
             .map(|i| {
                 let (a, b) = (f[i], f[(i + 1) % k]);
@@ -366,12 +352,12 @@ fn split_into_quads(ex: Extracted, surface: &Surface) -> Extracted {
                     let x = 0.5 * (ex.positions[a] + ex.positions[b]);
                     let on_b = count[&key] == 1 && ex.on_boundary[a] && ex.on_boundary[b];
                     let y = if on_b {
-                        surface.on_boundary(x).map_or(x, |b| b.point)
+                        surface.onto_boundary(x)
                     } else {
                         surface.on_surface(x)
                     };
                     let nn = (ex.normals[a] + ex.normals[b]).normalize_or_zero();
-                    push(&mut out, y, nn, on_b)
+                    out.push_vertex(y, nn, on_b, false)
                 })
             })
             .collect();
@@ -443,7 +429,7 @@ fn relax(
             let step = if folded > 0 { 1.0 } else { 0.5 };
             let x = p[v] + step * (d - n * d.dot(n));
             let x = if boundary && ex.on_boundary[v] {
-                surface.on_boundary(x).map_or(x, |b| b.point)
+                surface.onto_boundary(x)
             } else {
                 surface.on_surface(x)
             };

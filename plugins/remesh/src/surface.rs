@@ -101,6 +101,11 @@ impl<'a> Surface<'a> {
             .map(|(x, _)| x)
     }
 
+    /// The closest boundary point to `x` (`x` itself on a closed surface).
+    pub fn onto_boundary(&self, x: DVec3) -> DVec3 {
+        self.on_boundary(x).map_or(x, |b| b.point)
+    }
+
     /// Total length of boundary loop `lp`.
     pub fn loop_length(&self, lp: usize) -> f64 {
         *self.arc[lp].last().unwrap_or(&0.0)
@@ -153,7 +158,7 @@ impl<'a> Surface<'a> {
                 .unwrap_or(x);
         }
         if ex.on_boundary[v] {
-            return self.on_boundary(x).map_or(x, |b| b.point);
+            return self.onto_boundary(x);
         }
         self.on_surface(x)
     }
