@@ -58,17 +58,7 @@ pub fn quadrangulate(
     faces: Vec<Vec<usize>>,
     max_degree: usize,
 ) -> Vec<Vec<usize>> {
-    // Mismatched normals are ignored rather than trusted: each quad then uses its own plane.
-    let normals = if normals.len() == positions.len() {
-        normals
-    } else {
-        &[]
-    };
-    let geo = Geometry {
-        positions,
-        normals,
-        extra: None,
-    };
+    let geo = Geometry::new(positions, normals);
     let mut work = Work::new(faces, positions.len());
     work.split_even_faces(&geo, max_degree);
     work.merge_odd_pairs(&geo);
@@ -85,16 +75,7 @@ pub fn absorb_boundary_triangles(
     mut faces: Vec<Vec<usize>>,
     removable: &[bool],
 ) -> Vec<Vec<usize>> {
-    let normals = if normals.len() == positions.len() {
-        normals
-    } else {
-        &[]
-    };
-    let geo = Geometry {
-        positions,
-        normals,
-        extra: None,
-    };
+    let geo = Geometry::new(positions, normals);
     let valid = |f: &[usize]| {
         f.iter()
             .all(|&v| v < positions.len() && v < removable.len())
@@ -102,9 +83,9 @@ pub fn absorb_boundary_triangles(
     let mut around: HashMap<usize, Vec<usize>> = HashMap::new();
     let mut owner: HashMap<(usize, usize), usize> = HashMap::new();
     for (f, face) in faces.iter().enumerate().filter(|(_, f)| valid(f)) {
-        for k in 0..face.len() {
-            around.entry(face[k]).or_default().push(f);
-            owner.insert((face[k], face[(k + 1) % face.len()]), f);
+        for (a, b) in directed_edges(face) {
+            around.entry(a).or_default().push(f);
+            owner.insert((a, b), f);
         }
     }
     // (score, triangle, quad, the merged quad)
@@ -185,8 +166,7 @@ pub fn collapse_odd_boundary_edges(
     let mut around: Vec<Vec<usize>> = vec![Vec::new(); n];
     let mut neighbours: Vec<Vec<usize>> = vec![Vec::new(); n];
     for (f, face) in faces.iter().enumerate().filter(|(_, f)| valid(f)) {
-        for k in 0..face.len() {
-            let (a, b) = (face[k], face[(k + 1) % face.len()]);
+        for (a, b) in directed_edges(face) {
             directed.insert((a, b), f);
             around[a].push(f);
             neighbours[a].push(b);
@@ -230,12 +210,9 @@ pub fn collapse_odd_boundary_edges(
             if !at.is_finite() {
                 continue;
             }
-            let mut moved = positions.to_vec();
-            moved[keep] = at;
             let geo = Geometry {
-                positions: &moved,
-                normals: if normals.len() == n { normals } else { &[] },
-                extra: None,
+                moved: Some((keep, at)),
+                ..Geometry::new(positions, normals)
             };
             let affected: Vec<usize> = around[u]
                 .iter()
@@ -252,10 +229,7 @@ pub fn collapse_odd_boundary_edges(
                         .iter()
                         .map(|&x| if x == drop { keep } else { x })
                         .collect();
-                    face.dedup();
-                    if face.len() > 1 && face.first() == face.last() {
-                        face.pop();
-                    }
+                    dedup_cycle(&mut face);
                     match <[usize; 4]>::try_from(face) {
                         Ok(q) => geo.quad_score(q),
                         Err(_) => f64::NEG_INFINITY,
@@ -283,10 +257,7 @@ pub fn collapse_odd_boundary_edges(
                     *x = keep;
                 }
             }
-            face.dedup();
-            if face.len() > 1 && face.first() == face.last() {
-                face.pop();
-            }
+            dedup_cycle(face);
         }
         gone[t] = faces[t].len() < 3;
         positions[keep] = at;
@@ -306,6 +277,8 @@ struct Geometry<'a> {
     /// A vertex not yet inserted on a boundary edge, numbered `positions.len()`: its corner
     /// may be flat, or reflex by up to [`INSERTED_REFLEX`].
     extra: Option<Extra>,
+    /// One vertex at a trial position (a candidate collapse), the others where they are.
+    moved: Option<(usize, DVec3)>,
 }
 
 /// Position and normal of a vertex a candidate would insert.
@@ -315,13 +288,33 @@ struct Extra {
     normal: DVec3,
 }
 
-impl Geometry<'_> {
+impl<'a> Geometry<'a> {
+    /// Mismatched normals are ignored rather than trusted: each quad then uses its own plane.
+    fn new(positions: &'a [DVec3], normals: &'a [DVec3]) -> Self {
+        let normals = if normals.len() == positions.len() {
+            normals
+        } else {
+            &[]
+        };
+        Geometry {
+            positions,
+            normals,
+            extra: None,
+            moved: None,
+        }
+    }
+
     fn is_extra(&self, v: usize) -> bool {
         self.extra.is_some() && v == self.positions.len()
     }
 
     /// Position of `v`, NaN (a degenerate quad) if there is none.
     fn position(&self, v: usize) -> DVec3 {
+        if let Some((m, x)) = self.moved
+            && m == v
+        {
+            return x;
+        }
         match (self.positions.get(v), self.extra) {
             (Some(&p), _) => p,
             (None, Some(e)) if self.is_extra(v) => e.position,
@@ -932,6 +925,7 @@ impl Repair<'_> {
             positions,
             normals: if self.with_normals { normals } else { &[] },
             extra,
+            moved: None,
         };
         let split = best_split(&poly, &geo, |a, b| work.has_edge(a, b))?;
         split.is_good().then_some((poly, split))
@@ -973,6 +967,14 @@ fn prefer_simple(candidates: Vec<PathCandidate>, n_slots: usize) -> Vec<PathCand
 /// Directed edges `face[k] → face[k+1]`.
 fn directed_edges(face: &[usize]) -> impl Iterator<Item = (usize, usize)> + '_ {
     (0..face.len()).map(move |k| (face[k], face[(k + 1) % face.len()]))
+}
+
+/// Drops repeated consecutive vertices of a face, the last-to-first pair included.
+pub fn dedup_cycle(face: &mut Vec<usize>) {
+    face.dedup();
+    while face.len() > 1 && face.first() == face.last() {
+        face.pop();
+    }
 }
 
 /// At least three distinct, in-range vertices: a face this module may rewrite.

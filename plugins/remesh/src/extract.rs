@@ -437,10 +437,7 @@ pub fn weld(ex: &mut Extracted, tol: f64) {
     }
     for face in &mut ex.faces {
         let mut f: Vec<usize> = face.iter().map(|&v| root[v]).collect();
-        f.dedup();
-        while f.len() > 1 && f.first() == f.last() {
-            f.pop();
-        }
+        crate::cleanup::dedup_cycle(&mut f);
         *face = f;
     }
     ex.faces.retain(|f| {
