@@ -22,7 +22,7 @@ use crate::planarity::{
 };
 use bevy_ecs::prelude::*;
 use glam::DMat3;
-use nervi_core::mesh::{DVec3, PolyMesh};
+use nervi_core::mesh::{DVec3, PolyMesh, angle_between};
 use nervi_core::prelude::*;
 use nervi_core::solver::cols3;
 
@@ -62,11 +62,7 @@ pub fn angle_defect_deg(mesh: &PolyMesh, p: &[DVec3], v: usize) -> Option<f64> {
         return None;
     }
     let nb = mesh.vertex_neighbors(v);
-    let w = |k: usize| {
-        let (a, b) = (p[nb[k]] - p[v], p[nb[(k + 1) % 4]] - p[v]);
-        // atan2 keeps precision near 0 and π, where acos of the dot product does not.
-        a.cross(b).length().atan2(a.dot(b))
-    };
+    let w = |k: usize| angle_between(p[nb[k]] - p[v], p[nb[(k + 1) % 4]] - p[v]);
     Some((w(0) + w(2) - w(1) - w(3)).abs().to_degrees())
 }
 

@@ -19,6 +19,7 @@ use std::collections::{HashMap, VecDeque};
 use std::f64::consts::PI;
 
 use glam::DVec3;
+use nervi_core::mesh::angle_between;
 
 /// Smallest corner angle a quad made here may have, unless a face has to be split anyway.
 const MIN_ANGLE: f64 = 25.0 * PI / 180.0;
@@ -378,7 +379,7 @@ impl<'a> Geometry<'a> {
             };
             convex &= cross.dot(n) > limit * scale;
             // Interior angle between the sides leaving the corner, as the metrics measure it.
-            let angle = cross.length().atan2(-e0.dot(e1));
+            let angle = angle_between(-e0, e1);
             min_angle = min_angle.min(angle);
             max_angle = max_angle.max(angle);
         }
@@ -1018,15 +1019,18 @@ mod tests {
             / 2.0
     }
 
+    /// Corner angles of `face` in degrees, as the metrics measure them.
+    fn corner_angles_deg(p: &[DVec3], face: &[usize]) -> impl Iterator<Item = f64> {
+        let n = face.len();
+        (0..n).map(move |k| {
+            let x = p[face[(k + n - 1) % n]] - p[face[k]];
+            let y = p[face[(k + 1) % n]] - p[face[k]];
+            angle_between(x, y).to_degrees()
+        })
+    }
+
     fn min_angle_deg(p: &[DVec3], face: &[usize]) -> f64 {
-        (0..face.len())
-            .map(|k| {
-                let n = face.len();
-                let x = p[face[(k + n - 1) % n]] - p[face[k]];
-                let y = p[face[(k + 1) % n]] - p[face[k]];
-                x.cross(y).length().atan2(x.dot(y)).to_degrees()
-            })
-            .fold(180.0, f64::min)
+        corner_angles_deg(p, face).fold(180.0, f64::min)
     }
 
     /// Each directed edge at most once.
@@ -1388,13 +1392,7 @@ mod tests {
     }
 
     fn max_angle_deg(p: &[DVec3], f: &[usize]) -> f64 {
-        let k = f.len();
-        (0..k)
-            .map(|i| {
-                let (u, w) = (p[f[(i + k - 1) % k]] - p[f[i]], p[f[(i + 1) % k]] - p[f[i]]);
-                u.cross(w).length().atan2(u.dot(w)).to_degrees()
-            })
-            .fold(0.0, f64::max)
+        corner_angles_deg(p, f).fold(0.0, f64::max)
     }
 
     fn asked_once(asked: &std::cell::RefCell<Vec<(usize, usize)>>) -> bool {

@@ -15,7 +15,7 @@ use faer::linalg::solvers::Solve;
 use faer::sparse::{SparseColMat, Triplet};
 use faer::{Mat, Side};
 use glam::{DVec2, DVec3};
-use nervi_core::mesh::PolyMesh;
+use nervi_core::mesh::{PolyMesh, angle_between};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 use std::f64::consts::{PI, TAU};
@@ -136,7 +136,7 @@ pub fn angle_defect(mesh: &PolyMesh, p: &[DVec3], v: usize) -> f64 {
         if mesh.he_face(h).is_some() {
             let a = p[mesh.he_target(h)] - p[v];
             let b = p[mesh.he_origin(mesh.he_prev(h))] - p[v];
-            sum += a.cross(b).length().atan2(a.dot(b));
+            sum += angle_between(a, b);
         }
     }
     if mesh.is_boundary_vertex(v) {

@@ -5,7 +5,7 @@ use crate::closest::TriangleTree;
 use crate::field::{angle_defect, cross_angle};
 use crate::guide::percentile;
 use glam::DVec3;
-use nervi_core::mesh::{MeshData, PolyMesh};
+use nervi_core::mesh::{MeshData, PolyMesh, angle_between};
 
 /// Confidence above which a guide direction counts as well defined for the alignment figures.
 pub const CONFIDENT: f64 = 0.5;
@@ -134,7 +134,7 @@ pub fn compute(out: &MeshData, input: &MeshData, reference: &AlignmentReference)
         for i in 0..k {
             let (u, v, w) = (p[face[(i + k - 1) % k]], p[face[i]], p[face[(i + 1) % k]]);
             let (x, y) = (u - v, w - v);
-            let angle = x.cross(y).length().atan2(x.dot(y)).to_degrees();
+            let angle = angle_between(x, y).to_degrees();
             min_angle = min_angle.min(angle);
             max_angle = max_angle.max(angle);
         }

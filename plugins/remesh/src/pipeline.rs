@@ -18,7 +18,7 @@ use crate::position::{LatticeFrames, Pin, solve_positions};
 use crate::prepare::{Working, working_mesh};
 use crate::surface::Surface;
 use glam::DVec3;
-use nervi_core::mesh::{MeshData, PolyMesh};
+use nervi_core::mesh::{MeshData, PolyMesh, angle_between};
 use nervi_core::schema::Support;
 use std::time::Instant;
 
@@ -470,7 +470,7 @@ fn around_quality(m: &PolyMesh, p: &[DVec3], v: usize, x: DVec3, n: DVec3) -> f6
                 at(face[(i + 1) % k]),
             );
             let (u, w) = (a - b, c - b);
-            let angle = u.cross(w).length().atan2(u.dot(w));
+            let angle = angle_between(u, w);
             // A corner near 180° is as poor as one near 0° (as in the cleanup's quad score).
             worst = worst.min(angle).min(std::f64::consts::PI - angle);
             area += b.cross(c);

@@ -68,9 +68,7 @@ impl PolyMesh {
         let [Some(f0), Some(f1)] = self.edge_faces(e) else {
             return 0.0;
         };
-        let (n0, n1) = (self.face_normal(p, f0), self.face_normal(p, f1));
-        // atan2 stays accurate near 0 and π, where acos of the dot product does not.
-        n0.cross(n1).length().atan2(n0.dot(n1))
+        angle_between(self.face_normal(p, f0), self.face_normal(p, f1))
     }
 
     /// Area-weighted vertex normal: the normalized sum of incident face vector areas.
@@ -104,6 +102,12 @@ impl MeshData {
     pub fn total_area(&self) -> f64 {
         self.mesh.total_area(&self.positions)
     }
+}
+
+/// Angle between two vectors in `[0, π]`. atan2 stays accurate near 0 and π, where acos of the
+/// dot product does not.
+pub fn angle_between(a: DVec3, b: DVec3) -> f64 {
+    a.cross(b).length().atan2(a.dot(b))
 }
 
 /// Component-wise `(min, max)`; `(+∞, -∞)` for no points.
