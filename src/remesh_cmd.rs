@@ -83,16 +83,8 @@ pub fn run(args: RemeshArgs) -> Result<(), String> {
     }
     if let Some(path) = &args.json {
         let mut v = metrics_json(&result.metrics);
-        let of = |kind: Support| -> Vec<usize> {
-            (0..result.supports.len())
-                .filter(|&v| result.supports[v] == kind)
-                .collect()
-        };
-        v["supported_vertices"] = json!(
-            (0..result.supports.len())
-                .filter(|&v| result.supports[v] != Support::Free)
-                .collect::<Vec<_>>()
-        );
+        let of = |kind| vertices_with(&result.supports, |s| s == kind);
+        v["supported_vertices"] = json!(vertices_with(&result.supports, |s| s != Support::Free));
         v["supports"] = json!({
             "fixed": of(Support::Fixed),
             "gliding": of(Support::Gliding { z_fixed: false }),
@@ -148,11 +140,7 @@ fn remeshed_scene(
     for h in &mut spec.handles {
         h.vertex = nearest(h.vertex);
     }
-    let of = |kind: Support| -> Vec<usize> {
-        (0..result.supports.len())
-            .filter(|&v| result.supports[v] == kind)
-            .collect()
-    };
+    let of = |kind| vertices_with(&result.supports, |s| s == kind);
     spec.supports = SupportSpec {
         boundary: Some("free".into()),
         fixed: of(Support::Fixed),
@@ -171,6 +159,11 @@ fn remeshed_scene(
             scene.display()
         ),
     )
+}
+
+/// The vertices whose support satisfies `pick`, in order.
+fn vertices_with(supports: &[Support], pick: impl Fn(Support) -> bool) -> Vec<usize> {
+    (0..supports.len()).filter(|&v| pick(supports[v])).collect()
 }
 
 /// `to` relative to the directory `dir` (both made absolute first).

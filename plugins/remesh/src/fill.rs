@@ -26,7 +26,7 @@ const SNAP: f64 = 0.3;
 /// Fills boundary gaps and small holes of `ex` (positions already on the surface, every
 /// vertex used by a face). Returns the number of faces added.
 pub fn fill_gaps(ex: &mut Extracted, surface: &Surface, h: f64) -> Result<usize, RemeshError> {
-    let mesh = mesh_of(ex)?;
+    let mesh = mesh_of(ex, "filling gaps")?;
     let before = ex.faces.len();
     for &v in mesh.boundary_loops().iter().flatten() {
         if !ex.on_boundary[v]
@@ -39,10 +39,11 @@ pub fn fill_gaps(ex: &mut Extracted, surface: &Surface, h: f64) -> Result<usize,
             ex.on_boundary[v] = true;
         }
     }
+    // Holes and gaps in loop order (the cleanup's greedy passes see faces in this order).
     let hole = holes(ex, surface, mesh.boundary_loops(), h);
     for (lp, hole) in mesh.boundary_loops().iter().zip(hole) {
         if hole {
-            ex.faces.push(lp.iter().rev().copied().collect());
+            close_loop(ex, lp);
             continue;
         }
         let on: Vec<usize> = (0..lp.len()).filter(|&k| ex.on_boundary[lp[k]]).collect();
@@ -68,20 +69,25 @@ pub fn fill_gaps(ex: &mut Extracted, surface: &Surface, h: f64) -> Result<usize,
 }
 
 /// The output's topology; a failure here is a bug upstream, reported, not skipped.
-fn mesh_of(ex: &Extracted) -> Result<PolyMesh, RemeshError> {
+fn mesh_of(ex: &Extracted, before: &str) -> Result<PolyMesh, RemeshError> {
     PolyMesh::new(ex.positions.len(), &ex.faces)
-        .map_err(|e| RemeshError::Extraction(format!("before filling gaps: {e}")))
+        .map_err(|e| RemeshError::Extraction(format!("before {before}: {e}")))
 }
 
 /// Closes the small holes of `ex` (e.g. left by the cleanup); returns the faces added.
 pub fn close_holes(ex: &mut Extracted, surface: &Surface, h: f64) -> Result<usize, RemeshError> {
-    let mesh = mesh_of(ex)?;
+    let mesh = mesh_of(ex, "closing holes")?;
     let before = ex.faces.len();
     let hole = holes(ex, surface, mesh.boundary_loops(), h);
     for (lp, _) in mesh.boundary_loops().iter().zip(hole).filter(|(_, h)| *h) {
-        ex.faces.push(lp.iter().rev().copied().collect());
+        close_loop(ex, lp);
     }
     Ok(ex.faces.len() - before)
+}
+
+/// The face that closes a boundary loop (which runs the other way round).
+fn close_loop(ex: &mut Extracted, lp: &[usize]) {
+    ex.faces.push(lp.iter().rev().copied().collect());
 }
 
 /// Per output boundary loop: whether it is a hole, i.e. small and not the loop that runs
