@@ -106,3 +106,116 @@ pub fn run_gp(b: &GpBench, mut line: impl FnMut(Value)) -> Result<(), String> {
     }));
     Ok(())
 }
+
+/// The robustness table of `nervi bench gp --table`: the noisy domes of every size, noise and
+/// load pair, boundary fixed, planarity + equilibrium + fairness at their default weights.
+pub struct GpTable {
+    pub sizes: Vec<usize>,
+    /// Noise amplitudes as fractions of the cell size.
+    pub noise: Vec<f64>,
+    /// (self-weight kN/m, area load kN/m²) pairs.
+    pub loads: Vec<(f64, f64)>,
+    pub ordering: Ordering,
+}
+
+impl Default for GpTable {
+    fn default() -> Self {
+        Self {
+            sizes: vec![10, 20, 40, 70, 100],
+            noise: vec![0.05, 0.1, 0.2],
+            loads: vec![(0.1, 1.0), (0.5, 1.5)],
+            ordering: Ordering::Amd,
+        }
+    }
+}
+
+/// Steps allowed to reach the thesis criteria (issue targets): 10 up to 40×40, 20 above.
+pub fn step_budget(size: usize) -> usize {
+    if size <= 40 { 10 } else { 20 }
+}
+
+/// Planarity criterion of the thesis (§4.5): max planarity error below 2 %.
+pub const PLANARITY_TARGET_PCT: f64 = 2.0;
+
+/// One row of the table.
+pub fn run_case(
+    size: usize,
+    noise: f64,
+    (self_weight, area): (f64, f64),
+    ordering: Ordering,
+) -> Result<Value, String> {
+    let data = nervi_core::mesh::primitives::noisy_dome(size, 20.0, noise, 1);
+    let constraints = crate::scene::parse_constraint_list("planarity,equilibrium,fairness", None)?;
+    let mut scene = Scene::from_mesh("bench", data, constraints)?;
+    scene.loads.self_weight_kn_per_m = self_weight;
+    scene.loads.area_kn_per_m2 = area;
+    scene.settings.ordering = ordering;
+    let mut app = crate::headless_app();
+    let world = app.world_mut();
+    let e = scene.spawn(world);
+    let budget = step_budget(size);
+    let start = std::time::Instant::now();
+    let (mut met_at, mut monotone, mut last_merit) = (None, true, f64::INFINITY);
+    let (mut planarity, mut equilibrium) = (f64::NAN, f64::NAN);
+    for k in 1..=budget {
+        let r = step_design(world, e).map_err(|e| e.to_string())?;
+        // Merit of the design before this step (with this step's weights) against the merit
+        // the last accepted step left: the energies only fade, so it must not be larger.
+        if r.merit_before > last_merit * (1.0 + 1e-12) || r.merit > r.merit_before {
+            monotone = false;
+        }
+        last_merit = r.merit;
+        let m = world.get::<Metrics>(e).unwrap();
+        planarity = m.get("planarity_max_pct").unwrap_or(f64::NAN);
+        equilibrium = m.get("equilibrium_mean_pct").unwrap_or(f64::NAN);
+        if met_at.is_none()
+            && planarity < PLANARITY_TARGET_PCT
+            && equilibrium < crate::report::EQUILIBRIUM_TARGET_PCT
+        {
+            met_at = Some(k);
+        }
+        if r.converged {
+            break;
+        }
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    let s = world.get::<SolverStats>(e).unwrap();
+    Ok(json!({
+        "size": size,
+        "noise": noise,
+        "self_weight_kn_per_m": self_weight,
+        "area_kn_per_m2": area,
+        "budget": budget,
+        "steps_to_criteria": met_at,
+        "met": met_at.is_some(),
+        "steps": s.iterations,
+        "planarity_max_pct": planarity,
+        "equilibrium_mean_pct": equilibrium,
+        "merit": s.merit,
+        "merit_monotone": monotone,
+        "trials": s.trials,
+        "rejected_trials": s.rejected_trials,
+        "factorizations": s.factorizations,
+        "variables": s.variables,
+        "factor_nnz": s.factor_nnz,
+        "seconds": seconds,
+    }))
+}
+
+/// Runs the table; `line` receives one JSON object per case, then a summary.
+pub fn run_table(t: &GpTable, mut line: impl FnMut(Value)) -> Result<(), String> {
+    let (mut cases, mut met, mut monotone) = (0, 0, 0);
+    for &size in &t.sizes {
+        for &noise in &t.noise {
+            for &loads in &t.loads {
+                let row = run_case(size, noise, loads, t.ordering)?;
+                cases += 1;
+                met += row["met"].as_bool().unwrap_or(false) as usize;
+                monotone += row["merit_monotone"].as_bool().unwrap_or(false) as usize;
+                line(row);
+            }
+        }
+    }
+    line(json!({"summary": true, "cases": cases, "met": met, "merit_monotone": monotone}));
+    Ok(())
+}

@@ -6,8 +6,8 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use nervi::bench::{GpBench, run_gp};
 use nervi::report::{
-    forces_csv, infeasibility_report, metrics_table, reactions_csv, residuals_csv, solve_json,
-    worst_vertices_json,
+    forces_csv, history_json, infeasibility_report, metrics_table, reactions_csv, residuals_csv,
+    solve_json, worst_vertices_json,
 };
 use nervi::scene::{Scene, parse_constraint_list, parse_ordering};
 use nervi_core::mesh::obj::{read_obj, write_obj};
@@ -88,6 +88,16 @@ enum Bench {
         /// amd or nested_dissection.
         #[arg(long, default_value = "amd")]
         ordering: String,
+        /// Instead of timings: the robustness table over sizes × noise × loads (planarity,
+        /// equilibrium, fairness; steps to the thesis criteria, final values, seconds).
+        #[arg(long)]
+        table: bool,
+        /// Sizes of the table (cells per side).
+        #[arg(long, value_delimiter = ',', default_values_t = [10, 20, 40, 70, 100])]
+        sizes: Vec<usize>,
+        /// Noise amplitudes of the table, fractions of a cell.
+        #[arg(long, value_delimiter = ',', default_values_t = [0.05, 0.1, 0.2])]
+        noise: Vec<f64>,
     },
     /// Quad remeshing of the analytic 12 m × 8 m roof on N × 2N/3 cells (N = 122: 19,764 triangles).
     Remesh {
@@ -146,8 +156,23 @@ fn run(cli: Cli) -> Result<(), String> {
                     weights,
                     no_reuse,
                     ordering,
+                    table,
+                    sizes,
+                    noise,
                 },
         } => {
+            if table {
+                let t = nervi::bench::GpTable {
+                    sizes,
+                    noise,
+                    ordering: parse_ordering(&ordering)?,
+                    ..Default::default()
+                };
+                if t.sizes.contains(&0) || t.noise.iter().any(|n| !(n.is_finite() && *n >= 0.0)) {
+                    return Err("--sizes must be positive and --noise finite and ≥ 0".into());
+                }
+                return nervi::bench::run_table(&t, |v| println!("{v}"));
+            }
             if grid == 0 || iterations == 0 {
                 return Err("--grid and --iterations must be positive".into());
             }
@@ -251,12 +276,14 @@ fn solve(
             .map_err(|e| e.to_string())?,
     );
     let start = Instant::now();
-    let result = nervi_core::solver::solve(world, e, max_iterations, |r| {
+    let mut per_step = Vec::new();
+    let result = nervi_core::solver::solve(world, e, max_iterations, |r, m| {
         bar.set_position(r.iteration as u64);
         bar.set_message(format!(
-            "residual {:.2e}, step {:.2e}",
-            r.max_residual, r.step_size
+            "merit {:.3e}, ε {:.1e}, residual {:.2e}, step {:.2e}",
+            r.merit, r.epsilon, r.max_residual, r.step_size
         ));
+        per_step.push(m.clone());
     });
     bar.finish_and_clear();
     let stats = result.map_err(|e| format!("solver failed: {e}"))?;
@@ -279,6 +306,7 @@ fn solve(
     }
     if let Some(path) = &files.json {
         let mut v = solve_json(&stats, &metrics, seconds);
+        v["history"] = history_json(&stats, &per_step);
         if let Some(o) = &statics {
             v["equilibrium_worst_vertices"] = worst_vertices_json(o, 10);
         }

@@ -243,7 +243,7 @@ fn stress_guide(path: &Path) -> Result<(MeshData, Guide, Vec<Support>), String> 
     let world = app.world_mut();
     let e = scene.spawn(world);
     let iterations = scene.settings.max_iterations;
-    nervi_core::solver::solve(world, e, iterations, |_| {})
+    nervi_core::solver::solve(world, e, iterations, |_, _| {})
         .map_err(|e| format!("solver failed: {e}"))?;
     let out =
         nervi_equilibrium::outputs(world, e).ok_or("the solve produced no force densities")?;

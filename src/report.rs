@@ -21,6 +21,9 @@ pub fn solve_json(stats: &SolverStats, metrics: &Metrics, seconds: f64) -> Value
     o.insert("factor_nnz".into(), json!(stats.factor_nnz));
     o.insert("epsilon".into(), json!(stats.epsilon));
     o.insert("factorizations".into(), json!(stats.factorizations));
+    o.insert("merit".into(), json!(stats.merit));
+    o.insert("trials".into(), json!(stats.trials));
+    o.insert("rejected_trials".into(), json!(stats.rejected_trials));
     o.insert("last_step_size".into(), json!(stats.step_size));
     for m in &metrics.0 {
         o.insert(m.key.clone(), json!(m.value));
@@ -32,6 +35,60 @@ pub fn solve_json(stats: &SolverStats, metrics: &Metrics, seconds: f64) -> Value
         .collect();
     o.insert("residuals".into(), Value::Array(terms));
     Value::Object(o)
+}
+
+/// The `history` array of `--json`: per step the merit before and after, ε, every trial
+/// (ε, merit, predicted decrease, accepted), the step size, the RMS residual per term and the
+/// metrics at the new point (`metrics[k]` after step k + 1; the stats keep the last
+/// `HISTORY_CAPACITY` steps).
+pub fn history_json(stats: &SolverStats, metrics: &[Metrics]) -> Value {
+    let steps: Vec<Value> = stats
+        .history
+        .iter()
+        .map(|h| {
+            let trials: Vec<Value> = h
+                .trials
+                .iter()
+                .map(|t| {
+                    json!({
+                        "epsilon": t.epsilon,
+                        "merit": finite_or_null(t.merit),
+                        "predicted_decrease": t.predicted_decrease,
+                        "clipped": t.clipped,
+                        "accepted": t.accepted,
+                    })
+                })
+                .collect();
+            let rms: Map<String, Value> = stats
+                .terms
+                .iter()
+                .zip(&h.term_rms)
+                .map(|(t, r)| (t.name.to_string(), json!(r)))
+                .collect();
+            let mut o = json!({
+                "step": h.iteration,
+                "merit_before": h.merit_before,
+                "merit": h.merit,
+                "epsilon": h.epsilon,
+                "accepted": h.accepted(),
+                "trials": trials,
+                "step_size": h.step_size,
+                "rms": rms,
+            });
+            if let Some(m) = h.iteration.checked_sub(1).and_then(|k| metrics.get(k)) {
+                o["metrics"] =
+                    m.0.iter()
+                        .map(|m| (m.key.clone(), json!(m.value)))
+                        .collect();
+            }
+            o
+        })
+        .collect();
+    Value::Array(steps)
+}
+
+fn finite_or_null(v: f64) -> Value {
+    if v.is_finite() { json!(v) } else { Value::Null }
 }
 
 /// A plain-text table of the metrics, grouped by the constraint that reports them.

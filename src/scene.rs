@@ -153,6 +153,10 @@ pub struct SolverSpec {
     pub ordering: Option<String>,
     /// Solve only the non-position unknowns (e.g. force densities of a given geometry).
     pub freeze_positions: Option<bool>,
+    /// Trials per step of the step control (a rejected trial is solved again with a larger ε).
+    pub max_trials: Option<usize>,
+    /// Largest move of a vertex coordinate per step, in mean edge lengths.
+    pub trust_radius: Option<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize)]
@@ -380,10 +384,7 @@ impl Scene {
         for (name, weight) in &self.constraints {
             if name == "equilibrium" {
                 ent.insert((
-                    Equilibrium {
-                        weight: *weight,
-                        mode: self.equilibrium_mode,
-                    },
+                    Equilibrium::new(*weight, self.equilibrium_mode),
                     self.allowable_stress,
                 ));
             } else {
@@ -491,8 +492,15 @@ fn settings(s: &SolverSpec) -> Result<SolverSettings, String> {
     positive("delta", s.delta, &mut out.delta)?;
     positive("tolerance", s.tolerance, &mut out.tolerance)?;
     positive("step_tolerance", s.step_tolerance, &mut out.step_tolerance)?;
+    positive("trust_radius", s.trust_radius, &mut out.trust_radius)?;
     if let Some(i) = s.iterations {
         out.max_iterations = i;
+    }
+    if let Some(t) = s.max_trials {
+        if t == 0 {
+            return Err("[solver] max_trials = 0: a step needs at least one trial".into());
+        }
+        out.max_trials = t;
     }
     if let Some(r) = s.reuse_factorization {
         out.reuse_factorization = r;

@@ -24,8 +24,9 @@ fn dome_scene_is_planarized_and_reported() {
     let max = v["planarity_max_pct"].as_f64().unwrap();
     assert!(max < 0.1, "planarity {max}%");
     assert!(v["planarity_mean_pct"].as_f64().unwrap() <= max);
-    // 441 vertices × 3 + 400 face normals × 3.
-    assert_eq!(v["variables"].as_u64(), Some(441 * 3 + 400 * 3));
+    // 361 interior vertices × 3 + 400 face normals × 3: the 80 fixed boundary vertices are
+    // held, not unknowns.
+    assert_eq!(v["variables"].as_u64(), Some(361 * 3 + 400 * 3));
     // The reference is the noisy input itself (noise up to 0.1 m per coordinate): the planar
     // result stays within about the noise, far inside 2 % of the 20 m span.
     assert!(v["closeness_max_mm"].as_f64().unwrap() < 200.0, "{v}");
@@ -161,8 +162,8 @@ fn bench_prints_json_lines_with_timings() {
         ] {
             assert!(l[key].is_number(), "{key} in {l}");
         }
-        // 11×11 vertices and 10×10 face normals, 3 unknowns each.
-        assert_eq!(l["variables"].as_u64(), Some(3 * (121 + 100)));
+        // 9×9 interior vertices (the fixed boundary is held) and 10×10 face normals.
+        assert_eq!(l["variables"].as_u64(), Some(3 * (81 + 100)));
     }
     assert_eq!(lines[3]["summary"], true);
     assert!(lines[3]["numeric_factor_ms"].as_f64().unwrap() > 0.0);

@@ -78,7 +78,7 @@ fn run() -> (f64, f64) {
         },
         Closeness::new(0.1),
     ));
-    solve(app.world_mut(), e, 20, |_| {}).expect("solve");
+    solve(app.world_mut(), e, 20, |_, _| {}).expect("solve");
     let after = app
         .world()
         .get::<Metrics>(e)

@@ -53,6 +53,7 @@ pub fn stencils(mesh: &PolyMesh) -> Vec<Stencil> {
 
 impl Constraint for Fairness {
     const NAME: &'static str = "fairness";
+    const REGULARIZER: bool = true;
 
     fn weight(&self) -> f64 {
         self.weight

@@ -1,12 +1,13 @@
-//! Fixed vertices (supports) and handle targets: linear rows (v − target)/L = 0 per coordinate.
+//! Fixed vertices (supports) and handle targets. Fixed vertices are held: the solver sets them
+//! to their initial positions and eliminates them from the step (no rows at all). Handles are
+//! wishes: linear rows (v − target)/L = 0 per coordinate.
 
-use crate::HARD_WEIGHT;
 use bevy_ecs::prelude::*;
 use nervi_core::mesh::DVec3;
 use nervi_core::prelude::*;
 
-/// Holds every `Support::Fixed` vertex at its initial position. Its effective weight is
-/// `HARD_WEIGHT × weight` (see [`HARD_WEIGHT`]).
+/// Holds every `Support::Fixed` vertex exactly at its initial position, by elimination from
+/// the solver's unknowns. A weight of 0 switches it off; any positive weight holds exactly.
 #[derive(Component, Debug, Clone, PartialEq)]
 pub struct FixedVertices {
     pub weight: f64,
@@ -55,15 +56,23 @@ impl Constraint for FixedVertices {
     const NAME: &'static str = "fixed";
 
     fn weight(&self) -> f64 {
-        HARD_WEIGHT * self.weight
+        self.weight
     }
 
-    fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows) {
-        if let Some(s) = design.supports() {
-            let targets = s.fixed().map(|v| (v, design.initial[v]));
-            push_targets(x, 1.0 / design.length_scale, targets, out);
+    fn held(&self, design: &DesignRef, layout: &Layout, out: &mut Vec<(usize, f64)>) {
+        if let Some(s) = design.supports()
+            && self.weight > 0.0
+        {
+            let b = layout.positions();
+            for v in s.fixed() {
+                for k in 0..3 {
+                    out.push((b.col(v, k), design.initial[v][k]));
+                }
+            }
         }
     }
+
+    fn rows(&self, _design: &DesignRef, _x: &Vars, _out: &mut Rows) {}
 
     fn metrics(&self, design: &DesignRef, x: &Vars, out: &mut Metrics) {
         if let Some(s) = design.supports()
@@ -111,8 +120,9 @@ mod tests {
     use nervi_core::solver::fd::{FdOptions, check_constraint};
 
     #[test]
-    fn jacobians_match_finite_differences() {
+    fn handle_jacobian_matches_finite_differences_and_fixed_vertices_are_held() {
         let g = quad_grid(3, 3, 3.0, 3.0);
+        let initial = g.positions.clone();
         let mut s = Supports::free(16);
         s.0[0] = Support::Fixed;
         s.0[5] = Support::Fixed;
@@ -123,12 +133,24 @@ mod tests {
             Handles(vec![(10, DVec3::new(0.1, 0.2, 1.0))]),
             HandleTargets::default(),
         ));
-        let r = check_constraint::<FixedVertices>(app.world(), e, FdOptions::default());
-        assert_eq!(r.rows, 6);
-        r.assert_ok(1e-8);
         let r = check_constraint::<HandleTargets>(app.world(), e, FdOptions::default());
         assert_eq!(r.rows, 3);
         r.assert_ok(1e-8);
+        // The handle pulls vertex 10 up; fairness-free, the fixed vertices cannot follow at all.
+        run(&mut app, e, 3);
+        let p = positions(&app, e);
+        assert_eq!((p[0], p[5]), (initial[0], initial[5]), "held exactly");
+        assert!((p[10].z - 1.0).abs() < 1e-6, "{}", p[10]);
+        let stats = app.world().get::<SolverStats>(e).unwrap();
+        assert_eq!(
+            stats.variables,
+            3 * 16 - 6,
+            "fixed vertices are not unknowns"
+        );
+        assert_eq!(
+            app.world().get::<Metrics>(e).unwrap().get("fixed_max_mm"),
+            Some(0.0)
+        );
     }
 
     #[test]

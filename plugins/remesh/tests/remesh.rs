@@ -330,7 +330,7 @@ fn principal_remesh_of_a_roof_planarizes() {
         Fairness { weight: 0.01 },
         FixedVertices::default(),
     ));
-    solve(app.world_mut(), e, 10, |_| {}).unwrap();
+    solve(app.world_mut(), e, 10, |_, _| {}).unwrap();
     let p = &app.world().get::<Positions>(e).unwrap().0;
     let (after, mean) = planarity_stats(&r.data.mesh, p).unwrap();
     println!(

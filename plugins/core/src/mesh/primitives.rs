@@ -296,10 +296,16 @@ pub fn translational_dome_height(span_x: f64, span_y: f64, rise: f64) -> impl Fn
 /// boundary is flat and fixed admits no planar quads but the flat plane), interior vertices
 /// perturbed by noise of amplitude 0.1 × (span/n); boundary vertices exact.
 pub fn noisy_quad_dome(n: usize, span: f64, seed: u64) -> MeshData {
+    noisy_dome(n, span, 0.1, seed)
+}
+
+/// [`noisy_quad_dome`] with noise of amplitude `noise` × (span/n) in every coordinate of the
+/// interior vertices (the benchmark family uses 0.05, 0.1 and 0.2).
+pub fn noisy_dome(n: usize, span: f64, noise: f64, seed: u64) -> MeshData {
     let mut data = quad_grid(n, n, span, span);
     lift(&mut data, translational_dome_height(span, span, span / 5.0));
     let mesh = &data.mesh;
-    add_noise(&mut data.positions, 0.1 * span / n as f64, seed, |v| {
+    add_noise(&mut data.positions, noise * span / n as f64, seed, |v| {
         mesh.is_boundary_vertex(v)
     });
     data

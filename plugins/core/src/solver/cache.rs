@@ -38,6 +38,22 @@ impl<T> PartialEq for TopologyCache<T> {
 }
 
 impl<T> TopologyCache<T> {
+    /// Stores `value` for `mesh`, replacing what was there (for values that also depend on
+    /// more than the topology, recomputed by their owner when that changes).
+    pub fn replace(&self, mesh: &PolyMesh, value: T) {
+        let mut slot = self.slot.lock().unwrap_or_else(|p| p.into_inner());
+        *slot = Some((mesh.topology_id(), Arc::new(value)));
+    }
+
+    /// The cached value for `mesh`, if there is one for its topology.
+    pub fn peek(&self, mesh: &PolyMesh) -> Option<Arc<T>> {
+        let slot = self.slot.lock().unwrap_or_else(|p| p.into_inner());
+        match &*slot {
+            Some((id, v)) if *id == mesh.topology_id() => Some(v.clone()),
+            _ => None,
+        }
+    }
+
     /// The cached value for `mesh`, built with `build` if absent or stale.
     pub fn get(&self, mesh: &PolyMesh, build: impl FnOnce() -> T) -> Arc<T> {
         let mut slot = self.slot.lock().unwrap_or_else(|p| p.into_inner());

@@ -6,9 +6,11 @@
 //! positions back into the design's [`Positions`].
 
 pub mod cache;
+pub(crate) mod damping;
 pub mod entries;
 pub mod factor;
 pub mod fd;
+pub(crate) mod held;
 pub mod layout;
 pub(crate) mod normal;
 pub(crate) mod ordering;
@@ -18,12 +20,14 @@ pub mod settings;
 pub mod term;
 
 pub use cache::TopologyCache;
+pub use damping::{MAX_EPSILON, SUFFICIENT_DECREASE};
 pub use factor::Ordering;
 pub use layout::{Block, Layout, LayoutBuilder, POSITIONS};
 pub use projection::{GuidedProjection, SolveError, StepReport};
 pub use rows::{RowSink, Rows};
 pub use settings::{
-    Design, DesignSettings, SolverSettings, SolverStats, StepTimings, TermResidual, Unknowns,
+    Design, DesignSettings, HISTORY_CAPACITY, SolverSettings, SolverStats, StepRecord, StepTimings,
+    TermResidual, Trial, Unknowns,
 };
 pub use term::{Constraint, DesignRef, DynTerm, NerviAppExt, TermKind, TermRegistry, Vars, cols3};
 
@@ -73,16 +77,17 @@ pub fn step_design(world: &mut World, entity: Entity) -> Result<StepReport, Solv
 }
 
 /// Headless solve: up to `max_iterations` steps, stopping early when converged. `progress` is
-/// called after every step.
+/// called after every step with its report and the metrics at the new point.
 pub fn solve(
     world: &mut World,
     entity: Entity,
     max_iterations: usize,
-    mut progress: impl FnMut(&StepReport),
+    mut progress: impl FnMut(&StepReport, &Metrics),
 ) -> Result<SolverStats, SolveError> {
     for _ in 0..max_iterations {
         let report = step_design(world, entity)?;
-        progress(&report);
+        let empty = Metrics::default();
+        progress(&report, world.get::<Metrics>(entity).unwrap_or(&empty));
         if report.converged {
             break;
         }

@@ -1,10 +1,19 @@
-//! One design's guided-projection state and its step (thesis §4.4.2, eq. 4.6).
+//! One design's guided-projection state and its step (thesis §4.4.2, eq. 4.6), with the step
+//! control of DESIGN §3.4: the merit M(x) = Σ (ωφ(x))² over every row of every term (energies
+//! with δ·ω) is the quantity each step linearizes; a trial step is taken only when M decreases
+//! by a fair share of what the linearization promised, else ε grows and the same matrix is
+//! factorized again (see `damping.rs`). Held unknowns (fixed supports) are eliminated
+//! (`held.rs`).
 
+use super::damping::{Damping, SUFFICIENT_DECREASE};
 use super::factor::{CgLimits, CgScratch, Factor, pcg};
+use super::held::Elimination;
 use super::layout::{Layout, LayoutBuilder};
 use super::normal::{NormalPattern, RowPattern};
 use super::rows::Rows;
-use super::settings::{SolverSettings, SolverStats, StepTimings, TermResidual};
+use super::settings::{
+    HISTORY_CAPACITY, SolverSettings, SolverStats, StepRecord, StepTimings, TermResidual, Trial,
+};
 use super::term::{DesignRef, DynTerm, TermKind, TermRegistry, Vars};
 use crate::mesh::{DVec3, PolyMesh};
 use crate::schema::{Metrics, Positions};
@@ -27,6 +36,8 @@ pub enum SolveError {
     NonFiniteRow { term: &'static str, row: usize },
     #[error("constraint `{term}` has a non-finite or negative weight {weight}")]
     BadWeight { term: &'static str, weight: f64 },
+    #[error("constraint `{term}` holds unknown {column}, which does not exist or is not finite")]
+    BadHeld { term: &'static str, column: usize },
     #[error(
         "the normal matrix stayed singular after raising the regularizer ε to {epsilon:e}; \
          the constraints are contradictory or degenerate"
@@ -44,46 +55,88 @@ pub struct StepReport {
     pub iteration: usize,
     pub timings: StepTimings,
     pub converged: bool,
+    /// Whether the last trial refactored (false: solved by CG on an older factor).
     pub refactored: bool,
     pub cg_iterations: usize,
     pub step_size: f64,
-    /// Largest |φ| over constraint rows at the start of the step.
+    /// Largest |φ| over constraint rows after the step.
     pub max_residual: f64,
+    /// Merit before and after the step (equal when no trial was accepted).
+    pub merit_before: f64,
+    pub merit: f64,
+    pub epsilon: f64,
+    pub trials: usize,
+    pub accepted: bool,
 }
 
-/// ε is raised by this factor, at most this many times, when a factorization fails.
-const EPSILON_RAISE: f64 = 10.0;
-const MAX_EPSILON_RAISES: usize = 8;
+/// A factorization that is not positive definite raises ε at most this many times.
+const MAX_INDEFINITE_RAISES: usize = 8;
 
 /// Cached state of one design's solver: layout, patterns, symbolic and numeric factor, buffers.
 #[derive(Default)]
 pub struct GuidedProjection {
     signature: Vec<usize>,
-    mesh_counts: (usize, usize),
+    topology: u64,
     layout: Option<Layout>,
     scales: Vec<f64>,
     x: Vec<f64>,
+    x_trial: Vec<f64>,
     initial: Vec<DVec3>,
     length_scale: f64,
     rows: Vec<Rows>,
+    trial_rows: Vec<Rows>,
+    held: Vec<(usize, f64)>,
+    held_mask: Vec<bool>,
+    elimination: Elimination,
+    system: System,
+    stats: SolverStats,
+    damping: Damping,
+    schedule: EnergySchedule,
+    last_max_residual: f64,
+}
+
+/// The fading of the regularizing energies (thesis §4.4.2: the fairness weight is reduced as
+/// iterations proceed). They smooth the early, large steps; later they must not trade away
+/// constraints that can be met, so their weights are multiplied by
+/// σₖ = max(`energy_floor`, `energy_decay`ᵏ), k counting accepted steps since the design was
+/// last edited (positions moved from outside, handles changed, a new layout). σ only falls
+/// while nothing is edited, so the merit, which includes the energies, falls too.
+#[derive(Debug, Default, Clone)]
+struct EnergySchedule {
+    steps: i32,
+    handles: Option<crate::schema::Handles>,
+}
+
+impl EnergySchedule {
+    fn factor(&self, settings: &SolverSettings) -> f64 {
+        settings
+            .energy_decay
+            .powi(self.steps)
+            .max(settings.energy_floor)
+            .min(1.0)
+    }
+}
+
+/// The linear algebra of a step: rows over the compact unknowns, the normal matrix, its factor.
+#[derive(Default)]
+struct System {
     pattern_scratch: RowPattern,
     row_pattern: RowPattern,
     normal: Option<NormalPattern>,
     factor: Option<Factor>,
+    /// Weighted, scaled entries of every row (aligned with `row_pattern.cols`).
     w: Vec<f64>,
+    /// −ωφ of every row.
     r: Vec<f64>,
     matrix: Vec<f64>,
     b: Vec<f64>,
     y: Vec<f64>,
     cg: CgScratch,
-    stats: SolverStats,
-    /// ε in use, and the setting it started from (see `step`).
-    epsilon: f64,
-    base_epsilon: f64,
     /// The factor holds a numeric factorization of this pattern (usable as preconditioner).
     numeric_valid: bool,
     reuse: ReusePolicy,
-    last_max_residual: f64,
+    factorizations: usize,
+    indefinite_raises: usize,
 }
 
 /// When to try conjugate gradients on the previous factor instead of refactoring.
@@ -120,6 +173,63 @@ impl ReusePolicy {
 struct Term<'w> {
     term: &'w dyn DynTerm,
     kind: TermKind,
+    /// Effective weight ω of its rows (δ·weight for energies).
+    weight: f64,
+}
+
+/// Merit and per-term residuals of rows evaluated at one point.
+struct Evaluation {
+    merit: f64,
+    residuals: Vec<TermResidual>,
+}
+
+/// Every term's rows at `vars`, in parallel.
+fn compute_rows(rows: &mut Vec<Rows>, terms: &[Term], design: &DesignRef, vars: &Vars) {
+    rows.resize_with(terms.len(), Rows::new);
+    rows.par_iter_mut()
+        .zip(terms.par_iter())
+        .for_each(|(rows, t)| {
+            rows.clear();
+            t.term.rows(design, vars, rows);
+        });
+}
+
+/// The merit Σ (ωφ)² of `rows` and every term's residual statistics. A non-finite value makes
+/// the merit non-finite.
+fn evaluate(rows: &[Rows], terms: &[Term]) -> Evaluation {
+    let mut merit = 0.0;
+    let residuals = rows
+        .iter()
+        .zip(terms)
+        .map(|(rows, t)| {
+            let (mut sum2, mut max, mut n) = (0.0f64, 0.0f64, 0usize);
+            for phi in rows.values() {
+                sum2 += phi * phi;
+                max = max.max(phi.abs());
+                n += 1;
+            }
+            let share = t.weight * t.weight * sum2;
+            merit += share;
+            TermResidual {
+                name: t.term.name(),
+                kind: t.kind,
+                rows: n,
+                rms: if n > 0 { (sum2 / n as f64).sqrt() } else { 0.0 },
+                max,
+                merit: share,
+            }
+        })
+        .collect();
+    Evaluation { merit, residuals }
+}
+
+/// Largest |φ| over the constraint (not energy) rows.
+fn max_constraint_residual(residuals: &[TermResidual]) -> f64 {
+    residuals
+        .iter()
+        .filter(|r| r.kind == TermKind::Constraint)
+        .map(|r| r.max)
+        .fold(0.0, f64::max)
 }
 
 impl GuidedProjection {
@@ -143,10 +253,11 @@ impl GuidedProjection {
     /// Times one numeric factorization of the last assembled normal matrix (for benchmarks:
     /// the floor a step is compared with). `None` before the first step.
     pub fn time_factorization(&mut self) -> Option<f64> {
-        let (normal, factor) = (self.normal.as_ref()?, self.factor.as_mut()?);
+        let sys = &mut self.system;
+        let (normal, factor) = (sys.normal.as_ref()?, sys.factor.as_mut()?);
         let t = Instant::now();
-        factor.factorize(normal, &self.matrix).ok()?;
-        self.numeric_valid = true;
+        factor.factorize(normal, &sys.matrix).ok()?;
+        sys.numeric_valid = true;
         Some(ms(t))
     }
 
@@ -180,6 +291,23 @@ impl GuidedProjection {
         if let Some(v) = pos.0.iter().position(|p| !p.is_finite()) {
             return Err(SolveError::NonFinitePosition(v));
         }
+        // An edit restarts the energy schedule: the energies shape the next large steps again.
+        let handles = e.get::<crate::schema::Handles>();
+        let edited = self.layout.as_ref().is_some_and(|l| {
+            let pb = l.positions();
+            pos.0.len() != pb.count()
+                || pos.0.iter().enumerate().any(|(v, p)| {
+                    let c = pb.col(v, 0);
+                    p.to_array() != [self.x[c], self.x[c + 1], self.x[c + 2]]
+                })
+        }) || handles != self.schedule.handles.as_ref();
+        if edited {
+            self.schedule = EnergySchedule {
+                steps: 0,
+                handles: handles.cloned(),
+            };
+        }
+        let energy_factor = self.schedule.factor(settings);
         let mut terms = Vec::new();
         let mut signature = Vec::new();
         for (i, entry) in registry.entries().iter().enumerate() {
@@ -191,9 +319,17 @@ impl GuidedProjection {
                         weight,
                     });
                 }
+                let weight = match entry.kind {
+                    TermKind::Constraint => weight,
+                    TermKind::Energy if entry.regularizer => {
+                        settings.delta * weight * energy_factor
+                    }
+                    TermKind::Energy => settings.delta * weight,
+                };
                 terms.push(Term {
                     term,
                     kind: entry.kind,
+                    weight,
                 });
                 signature.push(i);
             }
@@ -201,11 +337,13 @@ impl GuidedProjection {
         if terms.is_empty() {
             return Err(SolveError::NoTerms);
         }
-        let counts = (mesh.n_vertices(), mesh.n_faces());
-        if self.layout.is_none() || signature != self.signature || counts != self.mesh_counts {
+        if self.layout.is_none()
+            || signature != self.signature
+            || mesh.topology_id() != self.topology
+        {
             self.rebuild(e, mesh, &pos.0, &terms);
             self.signature = signature;
-            self.mesh_counts = counts;
+            self.topology = mesh.topology_id();
         }
         let layout = self.layout.as_ref().unwrap();
         // Positions may have been edited outside the solver (drags, resets): start from them.
@@ -213,11 +351,7 @@ impl GuidedProjection {
         for (v, p) in pos.0.iter().enumerate() {
             self.x[pb.col(v, 0)..pb.col(v, 0) + 3].copy_from_slice(&p.to_array());
         }
-        // ε follows the settings; a raise after a failed factorization decays back step by step.
-        if self.base_epsilon != settings.epsilon {
-            self.base_epsilon = settings.epsilon;
-            self.epsilon = settings.epsilon;
-        }
+        self.damping.set_base(settings.epsilon);
         let design = DesignRef {
             entity: e,
             mesh,
@@ -225,172 +359,151 @@ impl GuidedProjection {
             length_scale: self.length_scale,
         };
 
-        // 1. Rows of every term, in parallel.
+        // 0. Held unknowns: set them, and eliminate them from the step.
+        self.held.clear();
+        for t in &terms {
+            let before = self.held.len();
+            t.term.held(&design, layout, &mut self.held);
+            if let Some(&(column, _)) = self.held[before..]
+                .iter()
+                .find(|(c, v)| *c >= layout.len() || !v.is_finite())
+            {
+                return Err(SolveError::BadHeld {
+                    term: t.term.name(),
+                    column,
+                });
+            }
+        }
+        if settings.freeze_positions {
+            self.held.extend(pb.range().map(|c| (c, self.x[c])));
+        }
+        let mut mask = vec![false; layout.len()];
+        for &(c, v) in &self.held {
+            self.x[c] = v;
+            mask[c] = true;
+        }
+        if mask != self.held_mask {
+            self.elimination = Elimination::new(&mask, pb.len);
+            self.held_mask = mask;
+        }
+
+        // 1. Rows and merit at the current point.
         let t = Instant::now();
         let vars = Vars { x: &self.x, layout };
-        self.rows.resize_with(terms.len(), Rows::new);
-        self.rows
-            .par_iter_mut()
-            .zip(terms.par_iter())
-            .for_each(|(rows, t)| {
-                rows.clear();
-                t.term.rows(&design, &vars, rows);
-            });
-        let rows_ms = ms(t);
+        compute_rows(&mut self.rows, &terms, &design, &vars);
+        let mut rows_ms = ms(t);
+        let start = evaluate(&self.rows, &terms);
+        let merit_before = start.merit;
 
-        // 2. Weighting, pattern check, normal equations.
+        // 2. Weighting, pattern check, normal equations over the unknowns not held.
         let t = Instant::now();
-        self.pattern_scratch.clear();
-        let mut residuals = Vec::with_capacity(terms.len());
-        self.w.clear();
-        self.r.clear();
-        let frozen_end = if settings.freeze_positions {
-            layout.positions().len
-        } else {
-            0
-        };
-        for (rows, t) in self.rows.iter().zip(&terms) {
-            let weight = match t.kind {
-                TermKind::Constraint => t.term.weight(),
-                TermKind::Energy => settings.delta * t.term.weight(),
-            };
-            let (mut sum2, mut max, mut n) = (0.0f64, 0.0f64, 0usize);
-            for chunk in &rows.chunks[..rows.used] {
-                let mut start = 0usize;
-                for (k, (&end, &phi)) in chunk.ends.iter().zip(&chunk.phi).enumerate() {
-                    let end = end as usize;
-                    for a in start..end {
-                        let c = chunk.cols[a] as usize;
-                        // A frozen unknown gets no entries: only ε² on its diagonal, so d = 0.
-                        let live = c >= frozen_end;
-                        self.w.push(if live {
-                            weight * chunk.vals[a] * self.scales[c]
-                        } else {
-                            0.0
-                        });
-                        self.pattern_scratch.cols.push(c as u32);
-                    }
-                    // Row of the increment: ∇φᵀd = −φ(xₖ).
-                    let rhs = -weight * phi;
-                    if !rhs.is_finite()
-                        || !self.w[self.w.len() - (end - start)..]
-                            .iter()
-                            .all(|v| v.is_finite())
-                    {
-                        return Err(SolveError::NonFiniteRow {
-                            term: t.term.name(),
-                            row: n + k,
-                        });
-                    }
-                    self.r.push(rhs);
-                    self.pattern_scratch
-                        .ends
-                        .push(self.pattern_scratch.cols.len() as u32);
-                    sum2 += phi * phi;
-                    max = max.max(phi.abs());
-                    start = end;
-                }
-                n += chunk.phi.len();
-            }
-            residuals.push(TermResidual {
-                name: t.term.name(),
-                kind: t.kind,
-                rows: n,
-                rms: if n > 0 { (sum2 / n as f64).sqrt() } else { 0.0 },
-                max,
-            });
-        }
+        let sys = &mut self.system;
+        sys.assemble(&self.rows, &terms, &self.elimination, &self.scales)?;
+        let n = self.elimination.len();
         let mut symbolic_ms = 0.0;
-        if self.normal.is_none() || self.pattern_scratch != self.row_pattern {
-            let ts = Instant::now();
-            std::mem::swap(&mut self.row_pattern, &mut self.pattern_scratch);
-            let normal = NormalPattern::new(layout.len(), &self.row_pattern);
-            let factor =
-                Factor::analyse(&normal, settings.ordering).map_err(SolveError::Internal)?;
-            self.matrix = vec![0.0; normal.nnz()];
-            self.stats.normal_nnz = normal.nnz();
-            self.stats.factor_nnz = factor.nnz();
+        if let Some(nnz) = sys.analyse_if_changed(n, settings)? {
+            symbolic_ms = nnz.ms;
+            self.stats.normal_nnz = nnz.normal;
+            self.stats.factor_nnz = nnz.factor;
             self.stats.symbolic_analyses += 1;
-            self.normal = Some(normal);
-            self.factor = Some(factor);
-            self.numeric_valid = false;
-            symbolic_ms = ms(ts);
         }
-        let normal = self.normal.as_ref().unwrap();
-        let n = layout.len();
-        self.b.resize(n, 0.0);
-        let eps2 = self.epsilon * self.epsilon;
-        normal.fill_matrix(&self.w, eps2, &mut self.matrix);
-        normal.fill_rhs(&self.w, &self.r, &mut self.b);
+        sys.fill(self.damping.epsilon2());
         let assembly_ms = ms(t) - symbolic_ms;
 
-        // 3. Solve: CG on the previous factor while that is cheap, else refactor.
-        let factor = self.factor.as_mut().unwrap();
+        // 3. Trials: solve, bound, evaluate; accept a sufficient decrease, else raise ε.
         let (mut factor_ms, mut solve_ms) = (0.0, 0.0);
         let mut cg_iterations = 0;
-        let mut solved = false;
-        self.y.clear();
-        self.y.resize(n, 0.0);
-        if settings.reuse_factorization && self.numeric_valid && self.reuse.skip == 0 {
+        let mut refactored = false;
+        let mut trials = Vec::new();
+        let mut accepted: Option<(Evaluation, f64)> = None;
+        let mut step_size = 0.0;
+        let max_trials = settings.max_trials.max(1);
+        while trials.len() < max_trials {
+            // CG on an older factor only for the first trial: a retrial changes ε a lot.
+            let reuse = trials.is_empty() && settings.reuse_factorization;
+            let solved = sys.solve(reuse, settings, &mut self.damping)?;
+            factor_ms += solved.factor_ms;
+            solve_ms += solved.solve_ms;
+            cg_iterations += solved.cg_iterations;
+            refactored = solved.refactored;
+            if !sys.y.iter().all(|v| v.is_finite()) {
+                return Err(SolveError::NonFiniteStep);
+            }
+            let positions = self.elimination.free_positions();
+            let largest = sys.y[..positions]
+                .iter()
+                .map(|d| d.abs())
+                .fold(0.0, f64::max);
+            let outside = settings.trust_radius > 0.0 && largest > settings.trust_radius;
+            if outside && trials.len() + 1 < max_trials && !self.damping.exhausted() {
+                // The trust region is the constraint ‖d‖∞ ≤ radius: the step that meets it is
+                // the one of a larger ε (shortening this one would keep its poor direction).
+                trials.push(Trial {
+                    epsilon: self.damping.epsilon(),
+                    merit: f64::INFINITY,
+                    predicted_decrease: 0.0,
+                    clipped: true,
+                    accepted: false,
+                });
+                let add = self.damping.reject();
+                sys.add_to_diagonal(add);
+                continue;
+            }
+            let clipped = clip(&mut sys.y, positions, settings.trust_radius);
+            let predicted = start.merit - sys.model_merit();
+            self.x_trial.clone_from(&self.x);
+            self.elimination
+                .add_scaled(&sys.y, &self.scales, &mut self.x_trial);
             let t = Instant::now();
-            let limits = CgLimits {
-                tol: settings.cg_tolerance,
-                max_iter: self.reuse.iteration_budget(settings.cg_max_iterations),
+            let vars = Vars {
+                x: &self.x_trial,
+                layout,
             };
-            let system = (normal, self.matrix.as_slice());
-            let result = pcg(system, factor, &self.b, &mut self.y, limits, &mut self.cg);
-            self.reuse.record(result.is_some());
-            if let Some(it) = result {
-                cg_iterations = it;
-                solved = true;
+            compute_rows(&mut self.trial_rows, &terms, &design, &vars);
+            rows_ms += ms(t);
+            let trial = evaluate(&self.trial_rows, &terms);
+            let merit = if trial.merit.is_finite() {
+                trial.merit
             } else {
-                self.y.fill(0.0);
+                f64::INFINITY
+            };
+            let decrease = start.merit - merit;
+            // A step the model calls useless (at a minimum, up to round-off) is fine if it
+            // does not make things worse.
+            let ok = if predicted > 1e-14 * start.merit.max(f64::MIN_POSITIVE) {
+                decrease >= SUFFICIENT_DECREASE * predicted
+            } else {
+                merit <= start.merit
+            };
+            trials.push(Trial {
+                epsilon: self.damping.epsilon(),
+                merit,
+                predicted_decrease: predicted,
+                clipped,
+                accepted: ok,
+            });
+            if ok {
+                step_size = sys.y.iter().map(|d| d.abs()).fold(0.0, f64::max);
+                accepted = Some((trial, decrease / predicted.max(f64::MIN_POSITIVE)));
+                break;
             }
-            solve_ms += ms(t);
-        } else {
-            self.reuse.skip = self.reuse.skip.saturating_sub(1);
-        }
-        let refactored = !solved;
-        if !solved {
-            let t = Instant::now();
-            let mut raised = 0;
-            while factor.factorize(normal, &self.matrix).is_err() {
-                if raised == MAX_EPSILON_RAISES {
-                    self.numeric_valid = false;
-                    return Err(SolveError::Singular {
-                        epsilon: self.epsilon,
-                    });
-                }
-                let old = self.epsilon * self.epsilon;
-                self.epsilon *= EPSILON_RAISE;
-                let add = self.epsilon * self.epsilon - old;
-                for &d in &normal.diag_slot {
-                    self.matrix[d] += add;
-                }
-                raised += 1;
-                self.stats.epsilon_raises += 1;
+            if self.damping.exhausted() {
+                break;
             }
-            if raised == 0 {
-                self.epsilon = (self.epsilon / EPSILON_RAISE).max(self.base_epsilon);
+            let add = self.damping.reject();
+            sys.add_to_diagonal(add);
+        }
+        let rejected = trials.iter().filter(|t| !t.accepted).count();
+        let (end, accepted_step) = match accepted {
+            Some((evaluation, rho)) => {
+                std::mem::swap(&mut self.x, &mut self.x_trial);
+                std::mem::swap(&mut self.rows, &mut self.trial_rows);
+                self.damping.accept(rho);
+                self.schedule.steps = self.schedule.steps.saturating_add(1);
+                (evaluation, true)
             }
-            self.numeric_valid = true;
-            self.stats.factorizations += 1;
-            factor_ms = ms(t);
-            let t = Instant::now();
-            self.y.copy_from_slice(&self.b);
-            factor.solve_in_place(&mut self.y);
-            let direct_ms = ms(t);
-            solve_ms += direct_ms;
-            self.reuse.factor_ms = factor_ms;
-            self.reuse.solve_ms = direct_ms;
-        }
-        if !self.y.iter().all(|v| v.is_finite()) {
-            return Err(SolveError::NonFiniteStep);
-        }
-        let step_size = self.y.iter().map(|d| d.abs()).fold(0.0, f64::max);
-        for ((x, d), s) in self.x.iter_mut().zip(&self.y).zip(&self.scales) {
-            *x += d * s;
-        }
+            None => (start, false),
+        };
 
         // 4. Metrics at the new point.
         let t = Instant::now();
@@ -402,33 +515,45 @@ impl GuidedProjection {
         let metrics_ms = ms(t);
         let positions = vars.positions();
 
-        let max_residual = residuals
-            .iter()
-            .filter(|r| r.kind == TermKind::Constraint)
-            .map(|r| r.max)
-            .fold(0.0, f64::max);
+        let max_residual = max_constraint_residual(&end.residuals);
         // Thesis §4.4.2: stop "when a desired accuracy is achieved, or when no more improvement
         // is gained" — constraints competing with energies settle at a non-zero residual.
         let stalled = (self.last_max_residual - max_residual).abs() <= 1e-3 * max_residual;
         self.last_max_residual = max_residual;
-        let converged =
-            step_size < settings.step_tolerance && (max_residual < settings.tolerance || stalled);
+        let converged = if accepted_step {
+            step_size < settings.step_tolerance && (max_residual < settings.tolerance || stalled)
+        } else {
+            // Nothing decreases the merit any more, even with the largest ε.
+            self.damping.exhausted()
+        };
         let s = &mut self.stats;
         s.iterations += 1;
         s.converged = converged;
         s.variables = n;
-        s.rows = self.row_pattern.n_rows();
-        s.epsilon = self.epsilon;
+        s.rows = sys.row_pattern.n_rows();
+        s.epsilon = self.damping.epsilon();
+        s.epsilon_raises = sys.indefinite_raises;
+        s.factorizations = sys.factorizations;
+        s.merit = end.merit;
+        s.trials += trials.len();
+        s.rejected_trials += rejected;
         s.refactored = refactored;
         s.cg_iterations = cg_iterations;
         s.step_size = step_size;
-        if s.history.len() != residuals.len() {
-            s.history = vec![Vec::new(); residuals.len()];
+        if s.history.len() == HISTORY_CAPACITY {
+            s.history.pop_front();
         }
-        for (h, r) in s.history.iter_mut().zip(&residuals) {
-            h.push(r.rms);
-        }
-        s.terms = residuals;
+        let n_trials = trials.len();
+        s.history.push_back(StepRecord {
+            iteration: s.iterations,
+            merit_before,
+            merit: end.merit,
+            epsilon: s.epsilon,
+            trials,
+            step_size,
+            term_rms: end.residuals.iter().map(|r| r.rms).collect(),
+        });
+        s.terms = end.residuals;
         s.last = StepTimings {
             rows_ms,
             assembly_ms,
@@ -447,6 +572,11 @@ impl GuidedProjection {
             cg_iterations,
             step_size,
             max_residual,
+            merit_before,
+            merit: s.merit,
+            epsilon: s.epsilon,
+            trials: n_trials,
+            accepted: accepted_step,
         };
         Ok((report, positions, metrics))
     }
@@ -478,12 +608,227 @@ impl GuidedProjection {
         }
         self.scales = layout.scales();
         self.layout = Some(layout);
-        self.normal = None;
-        self.factor = None;
-        self.row_pattern.clear();
+        self.held_mask.clear();
+        self.elimination = Elimination::default();
+        self.system = System::default();
         self.stats = SolverStats::default();
-        self.base_epsilon = f64::NAN; // forces ε to be taken from the settings
+        self.damping = Damping::default();
+        self.schedule.steps = 0;
+        self.last_max_residual = 0.0;
     }
+}
+
+/// Shortens `y` so that no vertex coordinate (the first `positions` entries) moves more than
+/// `radius` mean edge lengths. Returns whether it did.
+fn clip(y: &mut [f64], positions: usize, radius: f64) -> bool {
+    let largest = y[..positions].iter().map(|d| d.abs()).fold(0.0, f64::max);
+    if radius > 0.0 && largest > radius {
+        let t = radius / largest;
+        y.iter_mut().for_each(|d| *d *= t);
+        true
+    } else {
+        false
+    }
+}
+
+/// Sizes of a new symbolic analysis.
+struct Analysis {
+    normal: usize,
+    factor: usize,
+    ms: f64,
+}
+
+impl System {
+    /// Weighted, scaled entries `w`, right-hand sides `r` = −ωφ and the pattern of the rows
+    /// over the compact (not held) columns.
+    fn assemble(
+        &mut self,
+        rows: &[Rows],
+        terms: &[Term],
+        elimination: &Elimination,
+        scales: &[f64],
+    ) -> Result<(), SolveError> {
+        self.pattern_scratch.clear();
+        self.w.clear();
+        self.r.clear();
+        for (rows, t) in rows.iter().zip(terms) {
+            let weight = t.weight;
+            let mut n = 0;
+            for chunk in &rows.chunks[..rows.used] {
+                let mut start = 0usize;
+                for (k, (&end, &phi)) in chunk.ends.iter().zip(&chunk.phi).enumerate() {
+                    let end = end as usize;
+                    let mut finite = phi.is_finite();
+                    for a in start..end {
+                        let c = chunk.cols[a] as usize;
+                        let v = chunk.vals[a];
+                        finite &= v.is_finite();
+                        if let Some(k) = elimination.compact(c) {
+                            self.w.push(weight * v * scales[c]);
+                            self.pattern_scratch.cols.push(k);
+                        }
+                    }
+                    if !finite {
+                        return Err(SolveError::NonFiniteRow {
+                            term: t.term.name(),
+                            row: n + k,
+                        });
+                    }
+                    // Row of the increment: ∇φᵀd = −φ(xₖ).
+                    self.r.push(-weight * phi);
+                    self.pattern_scratch
+                        .ends
+                        .push(self.pattern_scratch.cols.len() as u32);
+                    start = end;
+                }
+                n += chunk.phi.len();
+            }
+        }
+        Ok(())
+    }
+
+    /// Redoes the normal pattern and the symbolic analysis when the row pattern changed.
+    fn analyse_if_changed(
+        &mut self,
+        n: usize,
+        settings: &SolverSettings,
+    ) -> Result<Option<Analysis>, SolveError> {
+        if self.normal.as_ref().is_some_and(|p| p.n == n)
+            && self.pattern_scratch == self.row_pattern
+        {
+            return Ok(None);
+        }
+        let t = Instant::now();
+        std::mem::swap(&mut self.row_pattern, &mut self.pattern_scratch);
+        let normal = NormalPattern::new(n, &self.row_pattern);
+        let factor = Factor::analyse(&normal, settings.ordering).map_err(SolveError::Internal)?;
+        self.matrix = vec![0.0; normal.nnz()];
+        let analysis = Analysis {
+            normal: normal.nnz(),
+            factor: factor.nnz(),
+            ms: 0.0,
+        };
+        self.normal = Some(normal);
+        self.factor = Some(factor);
+        self.numeric_valid = false;
+        Ok(Some(Analysis {
+            ms: ms(t),
+            ..analysis
+        }))
+    }
+
+    /// Fills HᵀH + ε²I and Hᵀr.
+    fn fill(&mut self, epsilon2: f64) {
+        let normal = self.normal.as_ref().expect("analysed");
+        self.b.resize(normal.n, 0.0);
+        normal.fill_matrix(&self.w, epsilon2, &mut self.matrix);
+        normal.fill_rhs(&self.w, &self.r, &mut self.b);
+    }
+
+    fn add_to_diagonal(&mut self, add: f64) {
+        let normal = self.normal.as_ref().expect("analysed");
+        for &d in &normal.diag_slot {
+            self.matrix[d] += add;
+        }
+    }
+
+    /// Solves the assembled system into `y`: CG on the previous factor when `reuse` and that
+    /// is cheap, else a fresh factorization (raising ε while it is not positive definite).
+    fn solve(
+        &mut self,
+        reuse: bool,
+        settings: &SolverSettings,
+        damping: &mut Damping,
+    ) -> Result<Solved, SolveError> {
+        let normal = self.normal.as_ref().expect("analysed");
+        let factor = self.factor.as_mut().expect("analysed");
+        let n = normal.n;
+        self.y.clear();
+        self.y.resize(n, 0.0);
+        let mut solve_ms = 0.0;
+        if reuse && self.numeric_valid {
+            if self.reuse.skip == 0 {
+                let t = Instant::now();
+                let limits = CgLimits {
+                    tol: settings.cg_tolerance,
+                    max_iter: self.reuse.iteration_budget(settings.cg_max_iterations),
+                };
+                let system = (normal, self.matrix.as_slice());
+                let result = pcg(system, factor, &self.b, &mut self.y, limits, &mut self.cg);
+                self.reuse.record(result.is_some());
+                solve_ms += ms(t);
+                if let Some(it) = result {
+                    return Ok(Solved {
+                        refactored: false,
+                        cg_iterations: it,
+                        factor_ms: 0.0,
+                        solve_ms,
+                    });
+                }
+                self.y.fill(0.0);
+            } else {
+                self.reuse.skip -= 1;
+            }
+        }
+        let t = Instant::now();
+        let mut raised = 0;
+        while factor.factorize(normal, &self.matrix).is_err() {
+            if raised == MAX_INDEFINITE_RAISES {
+                self.numeric_valid = false;
+                return Err(SolveError::Singular {
+                    epsilon: damping.epsilon(),
+                });
+            }
+            let add = damping.raise_for_indefinite();
+            for &d in &normal.diag_slot {
+                self.matrix[d] += add;
+            }
+            raised += 1;
+            self.indefinite_raises += 1;
+        }
+        self.numeric_valid = true;
+        self.factorizations += 1;
+        let factor_ms = ms(t);
+        let t = Instant::now();
+        self.y.copy_from_slice(&self.b);
+        factor.solve_in_place(&mut self.y);
+        let direct_ms = ms(t);
+        self.reuse.factor_ms = factor_ms;
+        self.reuse.solve_ms = direct_ms;
+        Ok(Solved {
+            refactored: true,
+            cg_iterations: 0,
+            factor_ms,
+            solve_ms: solve_ms + direct_ms,
+        })
+    }
+
+    /// The merit the linearization predicts after the step `y`: Σₖ (ωφₖ + ∇(ωφₖ)·y)².
+    fn model_merit(&self) -> f64 {
+        let p = &self.row_pattern;
+        (0..p.n_rows())
+            .into_par_iter()
+            .with_min_len(1024)
+            .map(|k| {
+                let range = p.row(k);
+                let jy: f64 = p.cols[range.clone()]
+                    .iter()
+                    .zip(&self.w[range])
+                    .map(|(&c, &w)| w * self.y[c as usize])
+                    .sum();
+                let g = jy - self.r[k];
+                g * g
+            })
+            .sum()
+    }
+}
+
+/// How [`System::solve`] solved.
+struct Solved {
+    refactored: bool,
+    cg_iterations: usize,
+    factor_ms: f64,
+    solve_ms: f64,
 }
 
 fn ms(t: Instant) -> f64 {

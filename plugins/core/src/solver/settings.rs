@@ -32,6 +32,17 @@ pub struct SolverSettings {
     /// Keep every vertex where it is and solve only the other unknowns (force-finding on a
     /// given geometry: the equilibrium check of someone else's design).
     pub freeze_positions: bool,
+    /// Trials per step: a trial whose merit does not decrease enough is solved again with a
+    /// larger ε (see `damping.rs`). The viewer uses fewer so that a frame stays short; a step
+    /// whose trials all fail leaves the design where it was and the next step goes on from
+    /// the raised ε.
+    pub max_trials: usize,
+    /// Energies (fairness, closeness, targets) fade by this factor per accepted step …
+    pub energy_decay: f64,
+    /// … down to this fraction of their weight (see `EnergySchedule` in `projection.rs`).
+    pub energy_floor: f64,
+    /// Trust radius: the largest move of a vertex coordinate in one step, in mean edge lengths.
+    pub trust_radius: f64,
 }
 
 impl Default for SolverSettings {
@@ -48,6 +59,10 @@ impl Default for SolverSettings {
             cg_max_iterations: 12,
             ordering: Ordering::Amd,
             freeze_positions: false,
+            max_trials: 8,
+            trust_radius: 10.0,
+            energy_decay: 0.5,
+            energy_floor: 0.01,
         }
     }
 }
@@ -70,7 +85,7 @@ impl SolverSettings {
     }
 }
 
-/// Residual of one term at the start of the last step (dimensionless, weight not applied).
+/// Residual of one term after the last step (dimensionless, weight not applied).
 #[derive(Debug, Clone, PartialEq)]
 pub struct TermResidual {
     pub name: &'static str,
@@ -78,7 +93,46 @@ pub struct TermResidual {
     pub rows: usize,
     pub rms: f64,
     pub max: f64,
+    /// This term's share of the merit: (weight · RMS)² · rows.
+    pub merit: f64,
 }
+
+/// One solve of the damped step within a step (see `damping.rs`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Trial {
+    pub epsilon: f64,
+    /// Merit at the trial point (∞ where a row was not finite there).
+    pub merit: f64,
+    /// Merit decrease the linearization promised.
+    pub predicted_decrease: f64,
+    /// The step was shortened to the trust radius.
+    pub clipped: bool,
+    pub accepted: bool,
+}
+
+/// What one step did, kept in [`SolverStats::history`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepRecord {
+    pub iteration: usize,
+    /// Merit (weighted sum of squared rows, energies included) before and after the step.
+    pub merit_before: f64,
+    pub merit: f64,
+    /// ε after the step's control update.
+    pub epsilon: f64,
+    pub trials: Vec<Trial>,
+    pub step_size: f64,
+    /// RMS residual of every term after the step, in [`SolverStats::terms`] order.
+    pub term_rms: Vec<f64>,
+}
+
+impl StepRecord {
+    pub fn accepted(&self) -> bool {
+        self.trials.iter().any(|t| t.accepted)
+    }
+}
+
+/// Steps kept in [`SolverStats::history`]: a playground left running does not grow it.
+pub const HISTORY_CAPACITY: usize = 1000;
 
 /// Wall-clock milliseconds of the parts of one step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -102,9 +156,15 @@ pub struct SolverStats {
     pub rows: usize,
     pub normal_nnz: usize,
     pub factor_nnz: usize,
-    /// ε in use (raised above the setting when a factorization was not positive definite).
+    /// ε in use (raised above the setting by the step control or when a factorization was
+    /// not positive definite).
     pub epsilon: f64,
     pub epsilon_raises: usize,
+    /// Merit after the last step.
+    pub merit: f64,
+    /// Trials of every step so far, and how many of them were rejected.
+    pub trials: usize,
+    pub rejected_trials: usize,
     pub factorizations: usize,
     pub symbolic_analyses: usize,
     /// Whether the last step refactored (false: solved by CG on an older factor).
@@ -114,8 +174,8 @@ pub struct SolverStats {
     pub step_size: f64,
     pub last: StepTimings,
     pub terms: Vec<TermResidual>,
-    /// RMS residual of every term per iteration (for convergence plots), in `terms` order.
-    pub history: Vec<Vec<f64>>,
+    /// The last [`HISTORY_CAPACITY`] steps (for convergence plots and `--json`).
+    pub history: std::collections::VecDeque<StepRecord>,
     pub last_error: Option<String>,
 }
 

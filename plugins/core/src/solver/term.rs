@@ -98,6 +98,12 @@ pub trait Constraint: Component {
     /// Name used in scene files, metrics tables and error messages.
     const NAME: &'static str;
 
+    /// For energies: a regularizer (fairness) that keeps the early, large steps smooth and then
+    /// fades so that it never trades away a constraint (see `EnergySchedule` in
+    /// `projection.rs`). Targets the user asked for (closeness, material, curvature) keep their
+    /// weight.
+    const REGULARIZER: bool = false;
+
     fn weight(&self) -> f64;
 
     /// Declare auxiliary variable blocks (called when the layout is built).
@@ -105,6 +111,11 @@ pub trait Constraint: Component {
 
     /// Initial values of the auxiliary variables (positions are already set in `x`).
     fn initialize(&self, _design: &DesignRef, _layout: &Layout, _x: &mut [f64]) {}
+
+    /// Unknowns this term holds at given values (physical units), e.g. fixed supports: the
+    /// solver sets them and removes them from the step (see `held.rs`) rather than weighting
+    /// rows that pull them there.
+    fn held(&self, _design: &DesignRef, _layout: &Layout, _out: &mut Vec<(usize, f64)>) {}
 
     /// Linearized rows at the current unknowns.
     fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows);
@@ -126,6 +137,7 @@ pub trait DynTerm: Send + Sync {
     fn weight(&self) -> f64;
     fn variables(&self, design: &DesignRef, layout: &mut LayoutBuilder);
     fn initialize(&self, design: &DesignRef, layout: &Layout, x: &mut [f64]);
+    fn held(&self, design: &DesignRef, layout: &Layout, out: &mut Vec<(usize, f64)>);
     fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows);
     fn metrics(&self, design: &DesignRef, x: &Vars, out: &mut Metrics);
 }
@@ -143,6 +155,9 @@ impl<T: Constraint> DynTerm for T {
     fn initialize(&self, d: &DesignRef, l: &Layout, x: &mut [f64]) {
         Constraint::initialize(self, d, l, x)
     }
+    fn held(&self, d: &DesignRef, l: &Layout, out: &mut Vec<(usize, f64)>) {
+        Constraint::held(self, d, l, out)
+    }
     fn rows(&self, d: &DesignRef, x: &Vars, out: &mut Rows) {
         Constraint::rows(self, d, x, out)
     }
@@ -157,6 +172,8 @@ type Getter = for<'w> fn(EntityRef<'w>) -> Option<&'w dyn DynTerm>;
 pub struct TermEntry {
     pub name: &'static str,
     pub kind: TermKind,
+    /// [`Constraint::REGULARIZER`].
+    pub regularizer: bool,
     get: Getter,
 }
 
@@ -183,6 +200,7 @@ impl TermRegistry {
         self.entries.push(TermEntry {
             name: T::NAME,
             kind,
+            regularizer: T::REGULARIZER,
             get: get::<T>,
         });
     }

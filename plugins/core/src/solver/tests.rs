@@ -103,7 +103,7 @@ fn quadratic_constraint_converges_and_stops_early() {
     app.world_mut()
         .entity_mut(e)
         .insert(EdgeLength { len: 1.5 });
-    let stats = solve(app.world_mut(), e, 30, |_| {}).unwrap();
+    let stats = solve(app.world_mut(), e, 30, |_, _| {}).unwrap();
     assert!(stats.converged, "{stats:?}");
     let u = app.world().get::<Unknowns>(e).unwrap();
     assert_eq!(u.block(POSITIONS).unwrap().len(), 12);

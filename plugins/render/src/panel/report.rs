@@ -109,26 +109,61 @@ pub(super) fn convergence(ui: &mut egui::Ui, s: &Snapshot) {
         .default_open(true)
         .show(ui, |ui| {
             let st = &s.stats;
-            if st.history.iter().all(|h| h.is_empty()) {
+            if st.history.is_empty() {
                 ui.label("(no iterations yet)");
                 return;
             }
+            let log_points = |value: &dyn Fn(&nervi_core::solver::StepRecord) -> f64| {
+                st.history
+                    .iter()
+                    .map(|h| (h.iteration as f64, value(h)))
+                    .filter(|(_, v)| v.is_finite() && *v > 0.0)
+                    .map(|(i, v)| [i, v.log10()])
+                    .collect::<Vec<[f64; 2]>>()
+            };
+            // Rejected trials: their merit, at the step that tried them.
+            let rejected: Vec<[f64; 2]> = st
+                .history
+                .iter()
+                .flat_map(|h| {
+                    h.trials
+                        .iter()
+                        .filter(|t| !t.accepted && t.merit.is_finite() && t.merit > 0.0)
+                        .map(move |t| [h.iteration as f64, t.merit.log10()])
+                })
+                .collect();
             Plot::new("convergence")
                 .height(180.0)
                 .legend(Legend::default())
-                .y_axis_label("log₁₀ RMS residual")
+                .y_axis_label("log₁₀ RMS residual / merit")
                 .x_axis_label("iteration")
                 .allow_scroll(false)
                 .show(ui, |plot| {
-                    for (term, history) in st.terms.iter().zip(&st.history) {
-                        let points: Vec<[f64; 2]> = history
-                            .iter()
-                            .enumerate()
-                            .filter(|(_, r)| r.is_finite() && **r > 0.0)
-                            .map(|(i, r)| [(i + 1) as f64, r.log10()])
-                            .collect();
+                    for (k, term) in st.terms.iter().enumerate() {
+                        let points =
+                            log_points(&|h| h.term_rms.get(k).copied().unwrap_or(f64::NAN));
                         plot.line(Line::new(term.name, PlotPoints::from(points)));
                     }
+                    plot.line(
+                        Line::new("merit", PlotPoints::from(log_points(&|h| h.merit)))
+                            .style(egui_plot::LineStyle::dashed_loose()),
+                    );
+                    if !rejected.is_empty() {
+                        plot.points(
+                            egui_plot::Points::new("rejected trials", PlotPoints::from(rejected))
+                                .radius(3.0)
+                                .shape(egui_plot::MarkerShape::Cross),
+                        );
+                    }
                 });
+            if let Some(h) = st.history.back() {
+                ui.small(format!(
+                    "merit {:.3e} · ε {:.1e} · {} trial(s), {} rejected in all",
+                    h.merit,
+                    h.epsilon,
+                    h.trials.len(),
+                    st.rejected_trials
+                ));
+            }
         });
 }
