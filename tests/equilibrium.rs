@@ -217,7 +217,7 @@ fn bundled_inputs_start_far_from_the_criteria() {
         frozen.settings.freeze_positions = true;
         let mut app = nervi::headless_app();
         let e = frozen.spawn(app.world_mut());
-        nervi_core::solver::solve(app.world_mut(), e, 5, |_| {}).unwrap();
+        nervi_core::solver::solve(app.world_mut(), e, 5, |_, _| {}).unwrap();
         let best = metric(&app, e, "equilibrium_mean_pct");
         assert!(
             best > 10.0,
@@ -517,12 +517,9 @@ fn bench_with_equilibrium_prints_json_lines() {
         .map(|l| serde_json::from_str(l).unwrap())
         .collect();
     assert_eq!(lines.len(), 4);
-    // 121 vertices and 100 face normals (3 each), 220 force densities and member lengths, 100
-    // vector areas (3) and areas.
-    assert_eq!(
-        lines[0]["variables"].as_u64(),
-        Some(3 * 121 + 3 * 100 + 2 * 220 + 4 * 100)
-    );
+    // 81 interior vertices (the fixed boundary is held) and 100 face normals (3 each), 220
+    // force densities; the loads are functions of the positions, not unknowns.
+    assert_eq!(lines[0]["variables"].as_u64(), Some(3 * 81 + 3 * 100 + 220));
     let summary = &lines[3];
     assert_eq!(summary["summary"], true);
     assert!(

@@ -9,7 +9,7 @@
 //! - [`validate`]: input checks with one-sentence errors.
 
 pub mod constraint;
-mod init;
+pub mod init;
 pub mod loads;
 pub mod outputs;
 pub mod validate;

@@ -1,9 +1,9 @@
 //! Vertical loads lumped to the vertices (DESIGN §2, thesis §3.1.1), in kN, positive downwards.
 //!
 //! Self-weight: half of each member's weight to each end vertex. Area load: each face's area
-//! split equally among its vertices (Aᶠ/deg f). Point loads as given. In the solver the lengths
-//! and areas are auxiliary unknowns (see [`crate::constraint`]), so the load follows the shape;
-//! the functions here evaluate the same lumping on given positions (metrics, outputs, scales).
+//! split equally among its vertices (Aᶠ/deg f). Point loads as given. The load follows the
+//! shape: the solver's equilibrium rows differentiate it with respect to the positions
+//! ([`LoadModel::vertex_load_gradient`]); metrics, outputs and scales evaluate it as it is.
 
 use nervi_core::mesh::{DVec3, PolyMesh};
 use nervi_core::prelude::*;
@@ -42,12 +42,12 @@ impl LoadModel {
         }
     }
 
-    /// Whether self-weight is on (and member lengths are needed as unknowns).
+    /// Whether self-weight is on.
     pub fn has_self_weight(&self) -> bool {
         self.self_weight != 0.0
     }
 
-    /// Whether an area load is on (and face areas are needed as unknowns).
+    /// Whether an area load is on.
     pub fn has_area_load(&self) -> bool {
         self.area != 0.0
     }
@@ -58,15 +58,69 @@ impl LoadModel {
 
     /// The load at vertex `v` (kN, downwards) on positions `p`.
     pub fn vertex_load(&self, mesh: &PolyMesh, p: &[DVec3], v: usize) -> f64 {
+        self.lump(mesh, p, v, None)
+    }
+
+    /// The load at vertex `v` and its gradient: `grad` receives (vertex u, ∂load/∂pᵤ) with
+    /// every u once (the members' unit vectors for self-weight, â × ½(pₖ₋₁ − pₖ₊₁) of every
+    /// face corner k for the area load, â the face's unit normal). A member of zero length or a
+    /// face of zero area adds nothing to the gradient (their direction is undefined).
+    pub fn vertex_load_gradient(
+        &self,
+        mesh: &PolyMesh,
+        p: &[DVec3],
+        v: usize,
+        grad: &mut Vec<(usize, DVec3)>,
+    ) -> f64 {
+        grad.clear();
+        self.lump(mesh, p, v, Some(grad))
+    }
+
+    fn lump(
+        &self,
+        mesh: &PolyMesh,
+        p: &[DVec3],
+        v: usize,
+        mut grad: Option<&mut Vec<(usize, DVec3)>>,
+    ) -> f64 {
+        let want = grad.is_some();
+        let mut add = |u: usize, g: DVec3| {
+            if let Some(grad) = grad.as_deref_mut() {
+                match grad.iter_mut().find(|(w, _)| *w == u) {
+                    Some((_, acc)) => *acc += g,
+                    None => grad.push((u, g)),
+                }
+            }
+        };
         let mut load = self.point(v);
         for h in mesh.vertex_outgoing(v) {
+            let j = mesh.he_target(h);
             if self.has_self_weight() {
-                load += 0.5 * self.self_weight * p[v].distance(p[mesh.he_target(h)]);
+                let d = p[v] - p[j];
+                let l = d.length();
+                load += 0.5 * self.self_weight * l;
+                if want && l > 0.0 {
+                    let g = 0.5 * self.self_weight / l * d;
+                    add(v, g);
+                    add(j, -g);
+                }
             }
             if self.has_area_load()
                 && let Some(f) = mesh.he_face(h)
             {
-                load += self.area * mesh.face_area(p, f) / mesh.face_degree(f) as f64;
+                let face = mesh.face(f);
+                let n = face.len();
+                let c = self.area / n as f64;
+                let a = mesh.face_vector_area(p, f);
+                let area = a.length();
+                load += c * area;
+                if want && area > 0.0 {
+                    let unit = a / area;
+                    for k in 0..n {
+                        let u = 0.5 * (p[face[(k + n - 1) % n]] - p[face[(k + 1) % n]]);
+                        add(face[k], c * unit.cross(u));
+                    }
+                }
             }
         }
         load

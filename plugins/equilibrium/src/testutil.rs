@@ -20,7 +20,7 @@ pub fn app_with_design(data: MeshData) -> (App, Entity) {
 
 /// Runs up to `n` steps (stops early when converged) and returns the solver stats.
 pub fn run(app: &mut App, e: Entity, n: usize) -> SolverStats {
-    solve(app.world_mut(), e, n, |_| {}).expect("solve failed")
+    solve(app.world_mut(), e, n, |_, _| {}).expect("solve failed")
 }
 
 pub fn metric(app: &App, e: Entity, key: &str) -> f64 {

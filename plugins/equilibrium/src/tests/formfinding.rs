@@ -31,17 +31,34 @@ fn perturbed_dome() -> MeshData {
     data
 }
 
+/// The perturbed dome with a dimple of 1.5 m in its middle: a funicular shape for the same
+/// loads needs tension across the dimple (a dome is convex, the dimple concave).
+fn dimpled_dome() -> MeshData {
+    let mut data = perturbed_dome();
+    for p in &mut data.positions {
+        p.z -= 1.5 * (-(p.x * p.x + p.y * p.y) / 8.0).exp();
+    }
+    data
+}
+
 fn post_optimization(mode: EquilibriumMode) -> (bevy_app::App, bevy_ecs::entity::Entity) {
-    let data = perturbed_dome();
+    post_optimization_of(perturbed_dome(), mode, 0.01)
+}
+
+fn post_optimization_of(
+    data: MeshData,
+    mode: EquilibriumMode,
+    closeness: f64,
+) -> (bevy_app::App, bevy_ecs::entity::Entity) {
     let supports = Supports::boundary(&data.mesh, Support::Fixed);
     let (mut app, e) = app_with_design(data);
     app.world_mut().entity_mut(e).insert((
         supports,
         realistic(),
-        Equilibrium { weight: 1.0, mode },
+        Equilibrium::new(1.0, mode),
         Planarity { weight: 1.0 },
         Fairness { weight: 0.01 },
-        Closeness::new(0.01),
+        Closeness::new(closeness),
         nervi_geometry::FixedVertices::default(),
     ));
     (app, e)
@@ -77,9 +94,9 @@ fn perturbed_dome_reaches_planarity_and_equilibrium_in_ten_steps() {
     assert!(metric(&app, e, "max_compression_kN") > 1.0);
 }
 
-/// Without a bound, some members of the perturbed dome pass through tension on the way;
-/// compression-only form-finding ends without any (in the solver's own unknowns, not only in the
-/// clipped report).
+/// The dimpled dome's own geometry needs members in tension across its dimple; compression-only
+/// form-finding ends without any (in the solver's own unknowns, not only in the clipped report),
+/// balanced and planar.
 #[test]
 fn compression_only_dome_ends_without_tension() {
     let raw = |app: &bevy_app::App, e| {
@@ -90,17 +107,14 @@ fn compression_only_dome_ends_without_tension() {
         w.iter()
             .fold((f64::MAX, f64::MIN), |(a, b), &w| (a.min(w), b.max(w)))
     };
-    let (mut app, e) = post_optimization(EquilibriumMode::Any);
-    let mut tension = false;
-    for _ in 0..20 {
-        step_design(app.world_mut(), e).unwrap();
-        tension |= raw(&app, e).0 < 0.0;
-    }
-    assert!(
-        tension,
-        "without the bound some members pass through tension"
-    );
-    let (mut app, e) = post_optimization(EquilibriumMode::Compression);
+    // The best forces for the dimple as it is include tension (force-finding on its geometry;
+    // it cannot be balanced as it is at all, the dimple must change).
+    let (mut app, e) = post_optimization_of(dimpled_dome(), EquilibriumMode::Any, 0.01);
+    app.world_mut().entity_mut(e).insert(force_finding());
+    run(&mut app, e, 20);
+    let (min, max) = raw(&app, e);
+    assert!(min < -0.01 * max, "without the bound: [{min}, {max}]");
+    let (mut app, e) = post_optimization_of(dimpled_dome(), EquilibriumMode::Compression, 0.01);
     run(&mut app, e, 20);
     let (planarity, eq) = (
         metric(&app, e, "planarity_max_pct"),

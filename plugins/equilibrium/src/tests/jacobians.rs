@@ -32,11 +32,9 @@ fn mixed_supports(data: &MeshData) -> Supports {
 fn check(data: MeshData, mode: EquilibriumMode) {
     let (mesh, supports) = (data.mesh.clone(), mixed_supports(&data));
     let (mut app, e) = app_with_design(data);
-    app.world_mut().entity_mut(e).insert((
-        supports.clone(),
-        loads(),
-        Equilibrium { weight: 1.0, mode },
-    ));
+    app.world_mut()
+        .entity_mut(e)
+        .insert((supports.clone(), loads(), Equilibrium::new(1.0, mode)));
     let r = check_constraint::<Equilibrium>(app.world(), e, FdOptions::default());
     let free = supports.count(|s| s == Support::Free);
     let active = mesh
@@ -48,11 +46,9 @@ fn check(data: MeshData, mode: EquilibriumMode) {
     } else {
         active
     };
-    assert_eq!(
-        r.rows,
-        3 * free + mesh.n_edges() + 4 * mesh.n_faces() + sign_rows,
-        "{mode:?}"
-    );
+    assert_eq!(r.rows, 3 * free + sign_rows, "{mode:?}");
+    // Positions and force densities only: the load is a function of the positions.
+    assert_eq!(r.unknowns, 3 * mesh.n_vertices() + mesh.n_edges());
     assert!(r.max_residual > 1e-3, "check at a non-trivial point: {r:?}");
     r.assert_ok(1e-6);
 }
@@ -70,7 +66,7 @@ fn jacobians_match_finite_differences_in_every_mode() {
 }
 
 #[test]
-fn only_point_loads_declare_no_auxiliary_loads() {
+fn only_point_loads_have_rows_without_load_gradients() {
     let data = noisy_quad_dome(3, 10.0, 2);
     let supports = Supports::boundary(&data.mesh, Support::Fixed);
     let (mut app, e) = app_with_design(data);

@@ -179,7 +179,7 @@ fn sign_modes_on_the_pyramid() {
                 point_kn: vec![(4, 8.0)],
                 ..Default::default()
             },
-            Equilibrium { weight: 1.0, mode },
+            Equilibrium::new(1.0, mode),
             force_finding(),
         ));
         run(&mut app, e, 30);
