@@ -153,10 +153,16 @@ pub struct SolverSpec {
     pub ordering: Option<String>,
     /// Solve only the non-position unknowns (e.g. force densities of a given geometry).
     pub freeze_positions: Option<bool>,
+    /// Step control on (default) or off (plain Gauss–Newton, for comparison).
+    pub step_control: Option<bool>,
     /// Trials per step of the step control (a rejected trial is solved again with a larger ε).
     pub max_trials: Option<usize>,
     /// Largest move of a vertex coordinate per step, in mean edge lengths.
     pub trust_radius: Option<f64>,
+    /// RMS constraint residual below which regularizing energies (fairness) fade, in (0, 1].
+    pub energy_fade_residual: Option<f64>,
+    /// Fraction of their weight they fade to, in (0, 1].
+    pub energy_floor: Option<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize)]
@@ -493,8 +499,26 @@ fn settings(s: &SolverSpec) -> Result<SolverSettings, String> {
     positive("tolerance", s.tolerance, &mut out.tolerance)?;
     positive("step_tolerance", s.step_tolerance, &mut out.step_tolerance)?;
     positive("trust_radius", s.trust_radius, &mut out.trust_radius)?;
+    for (name, v, into) in [
+        (
+            "energy_fade_residual",
+            s.energy_fade_residual,
+            &mut out.energy_fade_residual,
+        ),
+        ("energy_floor", s.energy_floor, &mut out.energy_floor),
+    ] {
+        if let Some(v) = v {
+            if !(v > 0.0 && v <= 1.0) {
+                return Err(format!("[solver] {name} = {v} must be in (0, 1]"));
+            }
+            *into = v;
+        }
+    }
     if let Some(i) = s.iterations {
         out.max_iterations = i;
+    }
+    if let Some(c) = s.step_control {
+        out.step_control = c;
     }
     if let Some(t) = s.max_trials {
         if t == 0 {

@@ -63,6 +63,9 @@ pub fn run(args: ViewArgs) -> Result<(), String> {
     nervi_render::run_viewer(design, config)
 }
 
+/// Trials per step in the playground (the headless default is 8).
+const INTERACTIVE_TRIALS: usize = 2;
+
 /// A scene or OBJ file as a design in a headless world with every plugin.
 fn load(path: &Path) -> Result<LoadedDesign, String> {
     let label = path
@@ -85,6 +88,10 @@ fn load(path: &Path) -> Result<LoadedDesign, String> {
             ));
         }
     };
+    let mut scene = scene;
+    // A frame must stay short while a vertex is dragged: at most this many trials per step
+    // (a step whose trials all fail leaves the design and goes on with the raised ε).
+    scene.settings.max_trials = scene.settings.max_trials.min(INTERACTIVE_TRIALS);
     let mut app = nervi::headless_app();
     let entity = scene.spawn(app.world_mut());
     Ok(LoadedDesign {

@@ -46,21 +46,43 @@ fn scene_remeshed_along_principal_stress() {
     ]);
     let v = json_of(&out, &js);
     assert_targets(&v);
-    // The scene's boundary is supported all round (gliding edges, fixed corners): every output
-    // boundary vertex is supported, and
-    // nothing inside is (a 12×12-cell grid at edge 2 over 24 m has 48 boundary vertices).
-    let supported = v["supported_vertices"].as_array().unwrap();
-    let boundary = 4 * (v["faces"].as_f64().unwrap().sqrt() as usize);
-    assert_eq!(supported.len(), boundary, "{v}");
     // The written mesh is a valid OBJ with that many faces.
     let text = std::fs::read_to_string(&obj).unwrap();
     let faces = text.lines().filter(|l| l.starts_with("f ")).count() as u64;
     assert_eq!(Some(faces), v["faces"].as_u64());
+    // The scene's boundary is supported all round (gliding edges, fixed corners): the output's
+    // boundary vertices (on edges of one face) are exactly the supported ones.
+    let mut uses = std::collections::HashMap::new();
+    for l in text.lines().filter(|l| l.starts_with("f ")) {
+        let f: Vec<usize> = l[2..]
+            .split_whitespace()
+            .map(|t| t.split('/').next().unwrap().parse::<usize>().unwrap() - 1)
+            .collect();
+        for k in 0..f.len() {
+            let (a, b) = (f[k], f[(k + 1) % f.len()]);
+            *uses.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+        }
+    }
+    let mut boundary: Vec<usize> = uses
+        .iter()
+        .filter(|(_, n)| **n == 1)
+        .flat_map(|((a, b), _)| [*a, *b])
+        .collect();
+    boundary.sort_unstable();
+    boundary.dedup();
+    let mut supported: Vec<usize> = v["supported_vertices"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_u64().unwrap() as usize)
+        .collect();
+    supported.sort_unstable();
+    assert_eq!(supported, boundary, "{v}");
     // The kinds carry over too: the four fixed corners, gliding (height kept) between.
     assert_eq!(v["supports"]["fixed"].as_array().unwrap().len(), 4, "{v}");
     assert_eq!(
         v["supports"]["gliding_z_fixed"].as_array().unwrap().len(),
-        boundary - 4
+        boundary.len() - 4
     );
     // Thesis step 4 on the written scene: planar panels in equilibrium under the same loads.
     let solved = tmp("stress_solved.json");

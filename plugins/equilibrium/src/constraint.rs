@@ -101,6 +101,18 @@ impl Equilibrium {
             ..Default::default()
         }
     }
+
+    /// The initial fit of the current layout (made by `variables`; made here if that did not
+    /// run, e.g. in a finite-difference check).
+    fn fit(&self, design: &DesignRef) -> std::sync::Arc<init::InitialFit> {
+        if let Some(fit) = self.initial_fit.peek(design.mesh) {
+            return fit;
+        }
+        let model = LoadModel::new(design.loads(), design.mesh.n_vertices());
+        let fit = init::fit(design, &model, EquilibriumScales::of(design, &model));
+        self.initial_fit.replace(design.mesh, fit);
+        self.initial_fit.peek(design.mesh).expect("just stored")
+    }
 }
 
 /// Lengths and loads that make the rows dimensionless (see module docs).
@@ -157,12 +169,28 @@ fn active(design: &DesignRef, e: usize) -> bool {
 /// alike on the bundled dome; 10 makes the early steps of a noisy start much rougher).
 const BOUND_FACTOR: f64 = 3.0;
 
-/// Row entries of one equation and a load gradient; rows are written by rayon workers, so one
-/// per thread.
-type Scratch = (Vec<(usize, f64)>, Vec<(usize, DVec3)>);
+/// Row entries of one equation, and per vertex u of a row (∂load/∂vᵤ, the bar coefficient of
+/// vᵤ); rows are written by rayon workers, so one per thread.
+type Scratch = (
+    Vec<(usize, f64)>,
+    Vec<(usize, DVec3)>,
+    Vec<(usize, (DVec3, f64))>,
+);
+
+/// The (gradient, coefficient) slot of vertex `u`, added if absent.
+fn coefficient(slots: &mut Vec<(usize, (DVec3, f64))>, u: usize) -> &mut (DVec3, f64) {
+    let k = match slots.iter().position(|(v, _)| *v == u) {
+        Some(k) => k,
+        None => {
+            slots.push((u, (DVec3::ZERO, 0.0)));
+            slots.len() - 1
+        }
+    };
+    &mut slots[k].1
+}
 
 thread_local! {
-    static SCRATCH: RefCell<Scratch> = const { RefCell::new((Vec::new(), Vec::new())) };
+    static SCRATCH: RefCell<Scratch> = const { RefCell::new((Vec::new(), Vec::new(), Vec::new())) };
 }
 
 fn set(x: &mut [f64], b: &Block, i: usize, v: f64) {
@@ -179,24 +207,13 @@ impl Constraint for Equilibrium {
     fn variables(&self, design: &DesignRef, layout: &mut LayoutBuilder) {
         let mesh = design.mesh;
         let model = LoadModel::new(design.loads(), mesh.n_vertices());
-        let sc = EquilibriumScales::of(design, &model);
-        let fit = init::fit(design, &model, &sc);
+        let fit = init::fit(design, &model, EquilibriumScales::of(design, &model));
         layout.add(FORCE_DENSITIES, mesh.n_edges(), 1, fit.scale);
         self.initial_fit.replace(mesh, fit);
     }
 
     fn initialize(&self, design: &DesignRef, layout: &Layout, x: &mut [f64]) {
-        let mesh = design.mesh;
-        let fit = match self.initial_fit.peek(mesh) {
-            Some(fit) => fit,
-            None => {
-                let model = LoadModel::new(design.loads(), mesh.n_vertices());
-                let sc = EquilibriumScales::of(design, &model);
-                let fit = init::fit(design, &model, &sc);
-                self.initial_fit.replace(mesh, fit);
-                self.initial_fit.peek(mesh).expect("just stored")
-            }
-        };
+        let fit = self.fit(design);
         let wb = layout
             .block(FORCE_DENSITIES)
             .expect("declared in variables");
@@ -213,7 +230,7 @@ impl Constraint for Equilibrium {
     fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows) {
         let mesh = design.mesh;
         let model = LoadModel::new(design.loads(), mesh.n_vertices());
-        let sc = EquilibriumScales::of(design, &model);
+        let sc = self.fit(design).scales;
         let supports = design.supports();
         let wb = x.block(FORCE_DENSITIES);
         let inv_p = 1.0 / sc.load;
@@ -224,30 +241,39 @@ impl Constraint for Equilibrium {
             if !is_free(supports, i) {
                 return;
             }
-            SCRATCH.with_borrow_mut(|(entries, grad)| {
-                let load = model.vertex_load_gradient(mesh, &p, i, grad);
+            SCRATCH.with_borrow_mut(|(entries, gradient, grad)| {
+                let load = model.vertex_load_gradient(mesh, &p, i, gradient);
+                grad.clear();
+                grad.extend(gradient.iter().map(|&(u, g)| (u, (g, 0.0))));
+                // ∂/∂vᵢ and ∂/∂vⱼ of Σⱼ wᵢⱼ(vᵢ − vⱼ) join the load gradient's entries, so that
+                // every vertex appears once per row (fewer products in the normal matrix).
                 let mut r = -load * DVec3::Z;
+                let mut sum_w = 0.0;
                 for h in mesh.vertex_outgoing(i) {
                     let (j, e) = (mesh.he_target(h), mesh.he_edge(h));
-                    r += x.x[wb.col(e, 0)] * (p[i] - p[j]);
+                    let w = x.x[wb.col(e, 0)];
+                    r += w * (p[i] - p[j]);
+                    sum_w += w;
+                    coefficient(grad, j).1 -= w;
                 }
+                coefficient(grad, i).1 += sum_w;
                 for k in 0..3 {
                     entries.clear();
                     for h in mesh.vertex_outgoing(i) {
                         let (j, e) = (mesh.he_target(h), mesh.he_edge(h));
-                        let w = x.x[wb.col(e, 0)];
                         entries.push((wb.col(e, 0), (p[i][k] - p[j][k]) * inv_p));
-                        entries.push((x.position_cols(i)[k], w * inv_p));
-                        entries.push((x.position_cols(j)[k], -w * inv_p));
                     }
-                    if k == 2 {
-                        for &(u, g) in grad.iter() {
-                            let c = x.position_cols(u);
+                    for &(u, (g, w)) in grad.iter() {
+                        let c = x.position_cols(u);
+                        if k == 2 {
+                            // −∂load/∂vᵤ (all three coordinates) and the bar terms in z.
                             entries.extend([
                                 (c[0], -g.x * inv_p),
                                 (c[1], -g.y * inv_p),
-                                (c[2], -g.z * inv_p),
+                                (c[2], (w - g.z) * inv_p),
                             ]);
+                        } else {
+                            entries.push((c[k], w * inv_p));
                         }
                     }
                     out.push(entries, r[k] * inv_p);

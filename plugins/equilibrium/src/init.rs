@@ -42,6 +42,8 @@ pub struct InitialFit {
     pub uniform: Option<f64>,
     /// Scale of the force-density unknowns, kN/m: |w̄|, else the RMS of the fit (at least W₀).
     pub scale: f64,
+    /// The rows' scales on the initial shape.
+    pub scales: EquilibriumScales,
 }
 
 /// w̄ is credible when the height drops it divides by mostly agree in sign (a dome, a vault,
@@ -85,7 +87,7 @@ fn uniform_force_density(
 /// level) a unit change of a force density costs the solver as much as moving a vertex by an
 /// edge length, so it moves the shape instead of the forces, and a noisy dome of 3 m rise ends
 /// 1.3 m higher. Scaled by the force level itself, the forces and the shape move alike.
-pub(crate) fn fit(design: &DesignRef, model: &LoadModel, sc: &EquilibriumScales) -> InitialFit {
+pub(crate) fn fit(design: &DesignRef, model: &LoadModel, sc: EquilibriumScales) -> InitialFit {
     let (mesh, p) = (design.mesh, design.initial);
     let free: Vec<bool> = (0..mesh.n_vertices())
         .map(|v| is_free(design.supports(), v))
@@ -118,6 +120,7 @@ pub(crate) fn fit(design: &DesignRef, model: &LoadModel, sc: &EquilibriumScales)
         } else {
             w0
         },
+        scales: sc,
     }
 }
 

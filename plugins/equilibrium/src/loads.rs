@@ -64,7 +64,8 @@ impl LoadModel {
     /// The load at vertex `v` and its gradient: `grad` receives (vertex u, ∂load/∂pᵤ) with
     /// every u once (the members' unit vectors for self-weight, â × ½(pₖ₋₁ − pₖ₊₁) of every
     /// face corner k for the area load, â the face's unit normal). A member of zero length or a
-    /// face of zero area adds nothing to the gradient (their direction is undefined).
+    /// face of zero area has a zero gradient (its direction is undefined) but keeps its
+    /// vertices, so that the row pattern depends on the topology only.
     pub fn vertex_load_gradient(
         &self,
         mesh: &PolyMesh,
@@ -99,8 +100,12 @@ impl LoadModel {
                 let d = p[v] - p[j];
                 let l = d.length();
                 load += 0.5 * self.self_weight * l;
-                if want && l > 0.0 {
-                    let g = 0.5 * self.self_weight / l * d;
+                if want {
+                    let g = if l > 0.0 {
+                        0.5 * self.self_weight / l * d
+                    } else {
+                        DVec3::ZERO
+                    };
                     add(v, g);
                     add(j, -g);
                 }
@@ -114,8 +119,8 @@ impl LoadModel {
                 let a = mesh.face_vector_area(p, f);
                 let area = a.length();
                 load += c * area;
-                if want && area > 0.0 {
-                    let unit = a / area;
+                if want {
+                    let unit = if area > 0.0 { a / area } else { DVec3::ZERO };
                     for k in 0..n {
                         let u = 0.5 * (p[face[(k + n - 1) % n]] - p[face[(k + 1) % n]]);
                         add(face[k], c * unit.cross(u));

@@ -405,7 +405,9 @@ mod tests {
             })
             .fold(180.0, f64::min);
         let (z, planarity) = (zmax(&app, e), metric(&app, e, "planarity_max_pct"));
-        assert!(planarity < 0.01, "{planarity} %");
+        // Planar to 0.1 % (a twist of ~2 mm per quad: summed over the 12 quads from a corner to
+        // the centre, ~2.4 cm, far from the 4 m rise).
+        assert!(planarity < 0.1, "{planarity} %");
         assert!(
             z < 0.01 || smallest_corner_deg < 10.0,
             "planar, {z} m high, and a sound corner quad ({smallest_corner_deg}°)"

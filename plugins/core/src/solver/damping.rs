@@ -75,6 +75,21 @@ impl Damping {
         self.eps2 - old
     }
 
+    /// After a step `ratio` (> 1) times longer than the trust radius: ε² grows by that ratio
+    /// (where ε dominates, the step shrinks like 1/ε²), at least doubling, without touching
+    /// the growth factor of merit rejections (a long step says nothing about the model).
+    /// Returns the increase of ε².
+    pub fn shorten(&mut self, ratio: f64) -> f64 {
+        let old = self.eps2;
+        let ratio = if ratio.is_finite() {
+            ratio.max(2.0)
+        } else {
+            1e3
+        };
+        self.eps2 = (self.eps2 * ratio).clamp(1e-8, MAX_EPSILON * MAX_EPSILON);
+        self.eps2 - old
+    }
+
     /// After a factorization that was not positive definite. Returns the increase of ε².
     pub fn raise_for_indefinite(&mut self) -> f64 {
         let old = self.eps2;

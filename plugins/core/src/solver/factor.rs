@@ -18,9 +18,7 @@ pub enum Ordering {
     /// faer's approximate minimum degree.
     #[default]
     Amd,
-    /// Recursive graph bisection (see `ordering.rs`). Measured on the benchmark domes it gives
-    /// 2.3× AMD's fill (40×40: 2.39M vs 1.01M non-zeros; 100×100: 22.9M vs 10.2M), so AMD is
-    /// the default; kept for comparison on other meshes (`--ordering nested_dissection`).
+    /// METIS nested dissection (see `ordering.rs`).
     NestedDissection,
 }
 
@@ -29,14 +27,16 @@ pub(crate) struct Factor {
     symbolic: SymbolicCholesky<usize>,
     values: Vec<f64>,
     mem: MemBuffer,
+    par: Par,
 }
 
 /// The matrix was not numerically positive definite.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct NotPositiveDefinite;
 
-fn par() -> Par {
-    if rayon::current_num_threads() > 1 {
+/// faer's parallelism: all rayon threads when asked for (and there are several), else one.
+fn par(parallel: bool) -> Par {
+    if parallel && rayon::current_num_threads() > 1 {
         Par::rayon(0)
     } else {
         Par::Seq
@@ -44,7 +44,12 @@ fn par() -> Par {
 }
 
 impl Factor {
-    pub fn analyse(pattern: &NormalPattern, ordering: Ordering) -> Result<Self, String> {
+    pub fn analyse(
+        pattern: &NormalPattern,
+        ordering: Ordering,
+        parallel: bool,
+    ) -> Result<Self, String> {
+        let par = par(parallel);
         let n = pattern.n;
         // SAFETY-free: the pattern is built sorted, in bounds and without duplicates.
         let sym =
@@ -53,7 +58,7 @@ impl Factor {
         let ord = match ordering {
             Ordering::Amd => SymmetricOrdering::Amd,
             Ordering::NestedDissection => {
-                perm = super::ordering::nested_dissection(pattern);
+                perm = super::ordering::nested_dissection(pattern)?;
                 SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(&perm.0, &perm.1, n))
             }
         };
@@ -61,14 +66,15 @@ impl Factor {
             factorize_symbolic_cholesky(sym, Side::Lower, ord, CholeskySymbolicParams::default())
                 .map_err(|e| format!("symbolic Cholesky failed: {e:?}"))?;
         let scratch = symbolic
-            .factorize_numeric_llt_scratch::<f64>(par(), Default::default())
-            .or(symbolic.solve_in_place_scratch::<f64>(1, par()));
+            .factorize_numeric_llt_scratch::<f64>(par, Default::default())
+            .or(symbolic.solve_in_place_scratch::<f64>(1, par));
         let mem = MemBuffer::try_new(scratch).map_err(|_| "out of memory for Cholesky scratch")?;
         let values = vec![0.0; symbolic.len_val()];
         Ok(Self {
             symbolic,
             values,
             mem,
+            par,
         })
     }
 
@@ -92,7 +98,7 @@ impl Factor {
                 a,
                 Side::Lower,
                 LltRegularization::default(),
-                par(),
+                self.par,
                 MemStack::new(&mut self.mem),
                 Default::default(),
             )
@@ -107,7 +113,7 @@ impl Factor {
         l.solve_in_place_with_conj(
             Conj::No,
             MatMut::from_column_major_slice_mut(rhs, n, 1),
-            par(),
+            self.par,
             MemStack::new(&mut self.mem),
         );
     }
@@ -177,8 +183,8 @@ pub(crate) fn pcg(
             return Some(it);
         }
         // Give up early when the observed rate cannot reach `tol` within the budget: a failed
-        // attempt then costs two iterations, not the whole budget.
-        if it >= 2 && it < max_iter {
+        // attempt then costs one iteration, not the whole budget.
+        if it < max_iter {
             let rate = rel.powf(1.0 / it as f64);
             if rate >= 1.0 || (tol.ln() / rate.ln()) > max_iter as f64 {
                 return None;
@@ -227,7 +233,7 @@ mod tests {
     fn cholesky_solves_and_pcg_with_own_factor_converges_at_once() {
         for ordering in [Ordering::Amd, Ordering::NestedDissection] {
             let (p, vals, b) = chain(200);
-            let mut f = Factor::analyse(&p, ordering).unwrap();
+            let mut f = Factor::analyse(&p, ordering, true).unwrap();
             f.factorize(&p, &vals).unwrap();
             let mut y = b.clone();
             f.solve_in_place(&mut y);
@@ -264,7 +270,7 @@ mod tests {
         for &d in &p.diag_slot {
             vals[d] = -1.0;
         }
-        let mut f = Factor::analyse(&p, Ordering::Amd).unwrap();
+        let mut f = Factor::analyse(&p, Ordering::Amd, false).unwrap();
         assert!(f.factorize(&p, &vals).is_err());
     }
 }

@@ -59,10 +59,14 @@ pub fn step_design(world: &mut World, entity: Entity) -> Result<StepReport, Solv
                 (report, positions, metrics, gp.stats().clone(), unknowns)
             })
     });
+    // Edits made after this step carry a newer change tick than everything the step saw, so
+    // the next step notices them (see `input_ticks` in `projection.rs`).
+    world.increment_change_tick();
     match result {
         Ok((report, positions, metrics, stats, unknowns)) => {
             let mut e = world.entity_mut(entity);
             e.insert((Positions(positions), metrics, stats, unknowns));
+            world.increment_change_tick();
             Ok(report)
         }
         Err(err) => {

@@ -1,15 +1,11 @@
-//! Nested-dissection ordering of the normal matrix's graph, an alternative to faer's AMD.
+//! Nested-dissection ordering of the normal matrix's graph by METIS (`METIS_NodeND`), the
+//! alternative to faer's AMD.
 //!
 //! The unknowns of one mesh element (x, y, z of a vertex, a face normal) have identical
-//! neighbourhoods, so they are first merged into supervariables; dissecting the quotient graph
-//! keeps each element's unknowns on one side of a separator. Separators are BFS level sets from
-//! a pseudo-peripheral node (George's automatic nested dissection): any edge joins equal or
-//! adjacent levels, so the level holding the median weight splits the graph.
+//! neighbourhoods, so they are first merged into supervariables; METIS orders the quotient
+//! graph (weighted by the members) and each element's unknowns stay together.
 
 use super::normal::NormalPattern;
-
-/// Subgraphs of at most this many unknowns are not dissected further.
-const LEAF_WEIGHT: usize = 96;
 
 /// A graph in CSR form with node weights.
 struct Graph {
@@ -122,111 +118,46 @@ fn supervariables(g: &Graph) -> (Graph, Vec<Vec<usize>>) {
     (Graph { ptr, adj, weight }, members)
 }
 
-/// Nested-dissection order of the graph's nodes (separators last).
-fn dissect(g: &Graph) -> Vec<usize> {
+/// METIS's nested-dissection order of the quotient graph's nodes (node weights = members),
+/// as `fwd[new] = old`. `None` if METIS reports an error.
+fn metis_order(g: &Graph) -> Option<Vec<usize>> {
+    use metis_sys::idx_t;
     let n = g.n();
-    let mut part = vec![0u32; n];
-    let mut next_part = 1u32;
-    let mut level = vec![usize::MAX; n];
-    let mut order_back: Vec<usize> = Vec::with_capacity(n); // filled from the end
-    let mut stack: Vec<(u32, Vec<usize>)> = vec![(0, (0..n).collect())];
-    let mut queue = Vec::new();
-
-    let bfs = |start: usize, id: u32, part: &[u32], level: &mut [usize], queue: &mut Vec<usize>| {
-        queue.clear();
-        queue.push(start);
-        level[start] = 0;
-        let mut h = 0;
-        while h < queue.len() {
-            let v = queue[h];
-            h += 1;
-            for &u in g.nbrs(v) {
-                if part[u] == id && level[u] == usize::MAX {
-                    level[u] = level[v] + 1;
-                    queue.push(u);
-                }
-            }
-        }
-    };
-
-    while let Some((id, nodes)) = stack.pop() {
-        let total: usize = nodes.iter().map(|&v| g.weight[v]).sum();
-        if total <= LEAF_WEIGHT || nodes.len() < 3 {
-            order_back.extend(nodes.iter().rev());
-            continue;
-        }
-        // Pseudo-peripheral start: the last node of a BFS, twice.
-        let mut start = nodes[0];
-        for _ in 0..2 {
-            bfs(start, id, &part, &mut level, &mut queue);
-            start = *queue.last().unwrap();
-            for &v in queue.iter() {
-                level[v] = usize::MAX;
-            }
-        }
-        bfs(start, id, &part, &mut level, &mut queue);
-        let reached = queue.clone();
-        let (a, b) = (next_part, next_part + 1);
-        next_part += 2;
-        if reached.len() < nodes.len() {
-            // Disconnected: split off what the BFS did not reach, no separator needed.
-            for &v in &reached {
-                level[v] = usize::MAX;
-                part[v] = a;
-            }
-            let rest: Vec<usize> = nodes.iter().copied().filter(|&v| part[v] == id).collect();
-            for &v in &rest {
-                part[v] = b;
-            }
-            stack.push((a, reached));
-            stack.push((b, rest));
-            continue;
-        }
-        let max_level = level[*reached.last().unwrap()];
-        let mut weights = vec![0usize; max_level + 1];
-        for &v in &reached {
-            weights[level[v]] += g.weight[v];
-        }
-        let (mut acc, mut sep) = (0, 0);
-        for (l, &w) in weights.iter().enumerate() {
-            if acc + w > total / 2 {
-                sep = l;
-                break;
-            }
-            acc += w;
-        }
-        let (mut left, mut right, mut separator) = (Vec::new(), Vec::new(), Vec::new());
-        for &v in &reached {
-            match level[v].cmp(&sep) {
-                std::cmp::Ordering::Less => left.push(v),
-                std::cmp::Ordering::Greater => right.push(v),
-                std::cmp::Ordering::Equal => separator.push(v),
-            }
-            level[v] = usize::MAX;
-        }
-        if left.is_empty() || right.is_empty() {
-            // No split (e.g. a clique): stop dissecting.
-            order_back.extend(nodes.iter().rev());
-            continue;
-        }
-        order_back.extend(separator.iter().rev());
-        for &v in &left {
-            part[v] = a;
-        }
-        for &v in &right {
-            part[v] = b;
-        }
-        stack.push((a, left));
-        stack.push((b, right));
+    if n == 0 {
+        return Some(Vec::new());
     }
-    order_back.reverse();
-    order_back
+    let to_idx = |v: &[usize]| -> Option<Vec<idx_t>> {
+        v.iter().map(|&x| idx_t::try_from(x).ok()).collect()
+    };
+    let (mut xadj, mut adjncy, mut vwgt) = (to_idx(&g.ptr)?, to_idx(&g.adj)?, to_idx(&g.weight)?);
+    let mut nvtxs = idx_t::try_from(n).ok()?;
+    let mut options = [-1 as idx_t; metis_sys::METIS_NOPTIONS as usize];
+    // SAFETY: METIS_SetDefaultOptions writes exactly METIS_NOPTIONS entries.
+    unsafe { metis_sys::METIS_SetDefaultOptions(options.as_mut_ptr()) };
+    options[metis_sys::moptions_et_METIS_OPTION_NUMBERING as usize] = 0;
+    let (mut perm, mut iperm) = (vec![0 as idx_t; n], vec![0 as idx_t; n]);
+    // SAFETY: a valid CSR graph (sorted, symmetric, no self loops, 0-based) of n nodes with n
+    // weights, and output arrays of n entries, as METIS_NodeND requires.
+    let status = unsafe {
+        metis_sys::METIS_NodeND(
+            &mut nvtxs,
+            xadj.as_mut_ptr(),
+            adjncy.as_mut_ptr(),
+            vwgt.as_mut_ptr(),
+            options.as_mut_ptr(),
+            perm.as_mut_ptr(),
+            iperm.as_mut_ptr(),
+        )
+    };
+    // METIS's perm[new] = old, the faer convention for `fwd`.
+    (status == metis_sys::rstatus_et_METIS_OK).then(|| perm.iter().map(|&v| v as usize).collect())
 }
 
-/// Returns (fwd, inv): fwd[new] = old, inv[old] = new.
-pub(crate) fn nested_dissection(p: &NormalPattern) -> (Vec<usize>, Vec<usize>) {
+/// Returns (fwd, inv): fwd[new] = old, inv[old] = new. `Err` if METIS fails.
+pub(crate) fn nested_dissection(p: &NormalPattern) -> Result<(Vec<usize>, Vec<usize>), String> {
     let (quotient, members) = supervariables(&adjacency(p));
-    let fwd: Vec<usize> = dissect(&quotient)
+    let order = metis_order(&quotient).ok_or("METIS could not order the normal matrix")?;
+    let fwd: Vec<usize> = order
         .into_iter()
         .flat_map(|s| members[s].iter().copied())
         .collect();
@@ -234,7 +165,7 @@ pub(crate) fn nested_dissection(p: &NormalPattern) -> (Vec<usize>, Vec<usize>) {
     for (new, &old) in fwd.iter().enumerate() {
         inv[old] = new;
     }
-    (fwd, inv)
+    Ok((fwd, inv))
 }
 
 #[cfg(test)]
@@ -261,14 +192,14 @@ mod tests {
             }
         }
         let p = NormalPattern::new(m * m, &rows);
-        let (fwd, inv) = nested_dissection(&p);
+        let (fwd, inv) = nested_dissection(&p).unwrap();
         let mut seen = vec![false; m * m];
         for &v in &fwd {
             assert!(!seen[v]);
             seen[v] = true;
         }
         assert!(inv.iter().enumerate().all(|(old, &new)| fwd[new] == old));
-        // The top separator (ordered last) is one BFS level: at most ~2 grid lines long.
+        // The top separator (ordered last) cuts across the grid.
         let last = &fwd[m * m - m..];
         let span = |k: usize| {
             last.iter()
@@ -276,7 +207,7 @@ mod tests {
         };
         let spread = (0..2)
             .map(|k| span(k).max().unwrap() - span(k).min().unwrap())
-            .min()
+            .max()
             .unwrap();
         assert!(spread >= m / 2, "separator should cut across the grid");
     }

@@ -17,6 +17,8 @@ use super::settings::{
 use super::term::{DesignRef, DynTerm, TermKind, TermRegistry, Vars};
 use crate::mesh::{DVec3, PolyMesh};
 use crate::schema::{Metrics, Positions};
+use bevy_ecs::change_detection::Tick;
+use bevy_ecs::component::ComponentId;
 use bevy_ecs::prelude::*;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -69,6 +71,9 @@ pub struct StepReport {
     pub accepted: bool,
 }
 
+/// CG on the previous factor is tried only after a step smaller than this (scaled unknowns).
+const REUSE_AFTER_STEP: f64 = 0.05;
+
 /// A factorization that is not positive definite raises ε at most this many times.
 const MAX_INDEFINITE_RAISES: usize = 8;
 
@@ -87,6 +92,9 @@ pub struct GuidedProjection {
     trial_rows: Vec<Rows>,
     held: Vec<(usize, f64)>,
     held_mask: Vec<bool>,
+    /// `rows` hold the rows at `x` for the design's components as `input_ticks` recorded.
+    rows_valid: bool,
+    input_ticks: Vec<(ComponentId, Tick)>,
     elimination: Elimination,
     system: System,
     stats: SolverStats,
@@ -96,24 +104,38 @@ pub struct GuidedProjection {
 }
 
 /// The fading of the regularizing energies (thesis §4.4.2: the fairness weight is reduced as
-/// iterations proceed). They smooth the early, large steps; later they must not trade away
-/// constraints that can be met, so their weights are multiplied by
-/// σₖ = max(`energy_floor`, `energy_decay`ᵏ), k counting accepted steps since the design was
-/// last edited (positions moved from outside, handles changed, a new layout). σ only falls
-/// while nothing is edited, so the merit, which includes the energies, falls too.
-#[derive(Debug, Default, Clone)]
+/// iterations proceed). They keep the early, large steps of a design far from its constraints
+/// smooth and the mesh sound; near a solution they must not trade away constraints that can be
+/// met. So their weights are multiplied by σ = clamp(r / `energy_fade_residual`,
+/// `energy_floor`, 1), r the RMS of the constraint rows at the start of the step: full weight
+/// while the constraints are far from met, fading with the residual below that. σ never rises
+/// while the design is not edited, so the merit, which includes the energies, only falls; an
+/// edit (positions moved from outside, handles changed, a new layout) starts it at 1 again.
+/// (A schedule by step count alone, σ = ½ᵏ, let a 920-vertex roof degenerate into slivers by
+/// step 5 while its equilibrium error was still 38 %.)
+#[derive(Debug, Clone)]
 struct EnergySchedule {
-    steps: i32,
+    factor: f64,
     handles: Option<crate::schema::Handles>,
 }
 
+impl Default for EnergySchedule {
+    fn default() -> Self {
+        Self {
+            factor: 1.0,
+            handles: None,
+        }
+    }
+}
+
 impl EnergySchedule {
-    fn factor(&self, settings: &SolverSettings) -> f64 {
-        settings
-            .energy_decay
-            .powi(self.steps)
-            .max(settings.energy_floor)
-            .min(1.0)
+    /// σ for this step, given the constraint rows' RMS `r` (`None`: no constraint rows).
+    fn update(&mut self, r: Option<f64>, settings: &SolverSettings) -> f64 {
+        if let Some(r) = r.filter(|r| r.is_finite()) {
+            let target = (r / settings.energy_fade_residual).clamp(settings.energy_floor, 1.0);
+            self.factor = self.factor.min(target);
+        }
+        self.factor
     }
 }
 
@@ -173,8 +195,10 @@ impl ReusePolicy {
 struct Term<'w> {
     term: &'w dyn DynTerm,
     kind: TermKind,
-    /// Effective weight ω of its rows (δ·weight for energies).
+    /// Effective weight ω of its rows (δ·weight for energies, times σ for regularizers).
     weight: f64,
+    base_weight: f64,
+    regularizer: bool,
 }
 
 /// Merit and per-term residuals of rows evaluated at one point.
@@ -221,6 +245,37 @@ fn evaluate(rows: &[Rows], terms: &[Term]) -> Evaluation {
         })
         .collect();
     Evaluation { merit, residuals }
+}
+
+/// Change ticks of the design's components but those the solver writes itself (positions are
+/// compared by value): the same ticks mean that nothing its rows depend on was edited.
+fn input_ticks(world: &World, e: EntityRef) -> Vec<(ComponentId, Tick)> {
+    let own = [
+        world.component_id::<Positions>(),
+        world.component_id::<Metrics>(),
+        world.component_id::<super::SolverStats>(),
+        world.component_id::<super::Unknowns>(),
+    ];
+    e.archetype()
+        .components()
+        .iter()
+        .filter(|id| !own.contains(&Some(**id)))
+        .filter_map(|&id| Some((id, e.get_change_ticks_by_id(id)?.changed)))
+        .collect()
+}
+
+/// RMS of the constraint (not energy) rows, unweighted; `None` without constraint rows.
+fn constraint_rms(rows: &[Rows], terms: &[Term]) -> Option<f64> {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for (rows, t) in rows.iter().zip(terms) {
+        if t.kind == TermKind::Constraint {
+            for phi in rows.values() {
+                sum += phi * phi;
+                n += 1;
+            }
+        }
+    }
+    (n > 0).then(|| (sum / n as f64).sqrt())
 }
 
 /// Largest |φ| over the constraint (not energy) rows.
@@ -303,11 +358,10 @@ impl GuidedProjection {
         }) || handles != self.schedule.handles.as_ref();
         if edited {
             self.schedule = EnergySchedule {
-                steps: 0,
+                factor: 1.0,
                 handles: handles.cloned(),
             };
         }
-        let energy_factor = self.schedule.factor(settings);
         let mut terms = Vec::new();
         let mut signature = Vec::new();
         for (i, entry) in registry.entries().iter().enumerate() {
@@ -321,15 +375,14 @@ impl GuidedProjection {
                 }
                 let weight = match entry.kind {
                     TermKind::Constraint => weight,
-                    TermKind::Energy if entry.regularizer => {
-                        settings.delta * weight * energy_factor
-                    }
                     TermKind::Energy => settings.delta * weight,
                 };
                 terms.push(Term {
                     term,
                     kind: entry.kind,
                     weight,
+                    base_weight: weight,
+                    regularizer: entry.kind == TermKind::Energy && entry.regularizer,
                 });
                 signature.push(i);
             }
@@ -382,16 +435,29 @@ impl GuidedProjection {
             self.x[c] = v;
             mask[c] = true;
         }
-        if mask != self.held_mask {
+        let mask_changed = mask != self.held_mask;
+        if mask_changed {
             self.elimination = Elimination::new(&mask, pb.len);
             self.held_mask = mask;
         }
 
-        // 1. Rows and merit at the current point.
+        // 1. Rows and merit at the current point: those of the last step's end, unless the
+        // design was edited since (its components' change ticks or its positions).
         let t = Instant::now();
-        let vars = Vars { x: &self.x, layout };
-        compute_rows(&mut self.rows, &terms, &design, &vars);
+        let ticks = input_ticks(world, e);
+        if !self.rows_valid || edited || ticks != self.input_ticks || mask_changed {
+            let vars = Vars { x: &self.x, layout };
+            compute_rows(&mut self.rows, &terms, &design, &vars);
+        }
+        self.input_ticks = ticks;
+        self.rows_valid = true;
         let mut rows_ms = ms(t);
+        let sigma = self
+            .schedule
+            .update(constraint_rms(&self.rows, &terms), settings);
+        for t in terms.iter_mut().filter(|t| t.regularizer) {
+            t.weight = t.base_weight * sigma;
+        }
         let start = evaluate(&self.rows, &terms);
         let merit_before = start.merit;
 
@@ -419,8 +485,12 @@ impl GuidedProjection {
         let mut step_size = 0.0;
         let max_trials = settings.max_trials.max(1);
         while trials.len() < max_trials {
-            // CG on an older factor only for the first trial: a retrial changes ε a lot.
-            let reuse = trials.is_empty() && settings.reuse_factorization;
+            // CG on an older factor only for the first trial (a retrial changes ε a lot), and
+            // only after a small step: after a large one the matrix has changed too much for
+            // the old factor to precondition it, and a failed attempt costs solves for nothing.
+            let reuse = trials.is_empty()
+                && settings.reuse_factorization
+                && self.stats.step_size < REUSE_AFTER_STEP;
             let solved = sys.solve(reuse, settings, &mut self.damping)?;
             factor_ms += solved.factor_ms;
             solve_ms += solved.solve_ms;
@@ -435,7 +505,11 @@ impl GuidedProjection {
                 .map(|d| d.abs())
                 .fold(0.0, f64::max);
             let outside = settings.trust_radius > 0.0 && largest > settings.trust_radius;
-            if outside && trials.len() + 1 < max_trials && !self.damping.exhausted() {
+            if settings.step_control
+                && outside
+                && trials.len() + 1 < max_trials
+                && !self.damping.exhausted()
+            {
                 // The trust region is the constraint ‖d‖∞ ≤ radius: the step that meets it is
                 // the one of a larger ε (shortening this one would keep its poor direction).
                 trials.push(Trial {
@@ -445,11 +519,12 @@ impl GuidedProjection {
                     clipped: true,
                     accepted: false,
                 });
-                let add = self.damping.reject();
+                let add = self.damping.shorten(largest / settings.trust_radius);
                 sys.add_to_diagonal(add);
                 continue;
             }
-            let clipped = clip(&mut sys.y, positions, settings.trust_radius);
+            let clipped =
+                settings.step_control && clip(&mut sys.y, positions, settings.trust_radius);
             let predicted = start.merit - sys.model_merit();
             self.x_trial.clone_from(&self.x);
             self.elimination
@@ -470,7 +545,9 @@ impl GuidedProjection {
             let decrease = start.merit - merit;
             // A step the model calls useless (at a minimum, up to round-off) is fine if it
             // does not make things worse.
-            let ok = if predicted > 1e-14 * start.merit.max(f64::MIN_POSITIVE) {
+            let ok = if !settings.step_control {
+                merit.is_finite()
+            } else if predicted > 1e-14 * start.merit.max(f64::MIN_POSITIVE) {
                 decrease >= SUFFICIENT_DECREASE * predicted
             } else {
                 merit <= start.merit
@@ -498,8 +575,9 @@ impl GuidedProjection {
             Some((evaluation, rho)) => {
                 std::mem::swap(&mut self.x, &mut self.x_trial);
                 std::mem::swap(&mut self.rows, &mut self.trial_rows);
-                self.damping.accept(rho);
-                self.schedule.steps = self.schedule.steps.saturating_add(1);
+                if settings.step_control {
+                    self.damping.accept(rho);
+                }
                 (evaluation, true)
             }
             None => (start, false),
@@ -609,11 +687,12 @@ impl GuidedProjection {
         self.scales = layout.scales();
         self.layout = Some(layout);
         self.held_mask.clear();
+        self.rows_valid = false;
         self.elimination = Elimination::default();
         self.system = System::default();
         self.stats = SolverStats::default();
         self.damping = Damping::default();
-        self.schedule.steps = 0;
+        self.schedule.factor = 1.0;
         self.last_max_residual = 0.0;
     }
 }
@@ -701,7 +780,8 @@ impl System {
         let t = Instant::now();
         std::mem::swap(&mut self.row_pattern, &mut self.pattern_scratch);
         let normal = NormalPattern::new(n, &self.row_pattern);
-        let factor = Factor::analyse(&normal, settings.ordering).map_err(SolveError::Internal)?;
+        let factor = Factor::analyse(&normal, settings.ordering, settings.parallel_factorization)
+            .map_err(SolveError::Internal)?;
         self.matrix = vec![0.0; normal.nnz()];
         let analysis = Analysis {
             normal: normal.nnz(),

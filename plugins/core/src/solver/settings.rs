@@ -29,16 +29,27 @@ pub struct SolverSettings {
     /// CG iterations after which a fresh factorization is cheaper.
     pub cg_max_iterations: usize,
     pub ordering: Ordering,
+    /// Let faer factorize on all rayon threads. Off by default: on the 2-core machines this
+    /// project is measured on, the parallel factorization of the 100×100 dome with
+    /// equilibrium took 1.3–1.8× as long as the sequential one (the second core spins), and a
+    /// sequential solver leaves a core to the playground's rendering.
+    pub parallel_factorization: bool,
     /// Keep every vertex where it is and solve only the other unknowns (force-finding on a
     /// given geometry: the equilibrium check of someone else's design).
     pub freeze_positions: bool,
+    /// Step control (see `damping.rs`). Off: every step is taken as solved (plain
+    /// Gauss–Newton with the fixed ε of eq. 4.6), for comparison; a step with non-finite
+    /// rows is still rejected.
+    pub step_control: bool,
     /// Trials per step: a trial whose merit does not decrease enough is solved again with a
     /// larger ε (see `damping.rs`). The viewer uses fewer so that a frame stays short; a step
     /// whose trials all fail leaves the design where it was and the next step goes on from
     /// the raised ε.
     pub max_trials: usize,
-    /// Energies (fairness, closeness, targets) fade by this factor per accepted step …
-    pub energy_decay: f64,
+    /// Regularizing energies (fairness) keep their weight while the RMS of the constraint
+    /// rows is above this (dimensionless: 0.01 is 1 % of an edge length or of the mean load)
+    /// and fade in proportion below it …
+    pub energy_fade_residual: f64,
     /// … down to this fraction of their weight (see `EnergySchedule` in `projection.rs`).
     pub energy_floor: f64,
     /// Trust radius: the largest move of a vertex coordinate in one step, in mean edge lengths.
@@ -58,11 +69,13 @@ impl Default for SolverSettings {
             cg_tolerance: 1e-7,
             cg_max_iterations: 12,
             ordering: Ordering::Amd,
+            parallel_factorization: false,
             freeze_positions: false,
+            step_control: true,
             max_trials: 8,
-            trust_radius: 10.0,
-            energy_decay: 0.5,
-            energy_floor: 0.01,
+            trust_radius: 1.0,
+            energy_fade_residual: 0.01,
+            energy_floor: 0.1,
         }
     }
 }

@@ -66,13 +66,75 @@ impl Constraint for Degenerate {
     }
 }
 
+/// atan(x₀) = 0 on the x of vertex 0 (in metres). Newton's method, which is what
+/// (Gauss–)Newton is on one equation in one unknown, overshoots from |x₀| > 1.39:
+/// x ← x − atan(x)(1 + x²), each step further out with alternating sign.
+#[derive(Component)]
+struct Atan;
+
+impl Constraint for Atan {
+    const NAME: &'static str = "atan";
+    fn weight(&self) -> f64 {
+        1.0
+    }
+    fn rows(&self, _d: &DesignRef, x: &Vars, out: &mut Rows) {
+        let c = x.position_cols(0)[0];
+        let t = x.x[c];
+        out.push(&[(c, 1.0 / (1.0 + t * t))], t.atan());
+    }
+}
+
 fn app() -> App {
     let mut app = App::new();
     app.add_plugins(crate::NerviCorePlugin)
         .add_constraint::<PinX>()
         .add_constraint::<EdgeLength>()
-        .add_constraint::<Degenerate>();
+        .add_constraint::<Degenerate>()
+        .add_constraint::<Atan>();
     app
+}
+
+/// The step control's reason to be: the plain Gauss–Newton step of eq. 4.6 diverges on
+/// atan(x) = 0 from x = 2; with the control the merit falls at every step and x → 0.
+#[test]
+fn overshooting_gauss_newton_diverges_without_the_step_control_and_converges_with_it() {
+    let run = |step_control: bool| {
+        let mut app = app();
+        let mut g = quad_grid(1, 1, 1.0, 1.0);
+        g.positions[0].x = 2.0;
+        let e = spawn_design(app.world_mut(), "t", g);
+        app.world_mut().entity_mut(e).insert((
+            Atan,
+            DesignSettings(SolverSettings {
+                step_control,
+                ..Default::default()
+            }),
+        ));
+        let mut xs = Vec::new();
+        let mut merits = Vec::new();
+        for _ in 0..12 {
+            let r = step_design(app.world_mut(), e).unwrap();
+            xs.push(app.world().get::<Positions>(e).unwrap().0[0].x);
+            merits.push((r.merit_before, r.merit));
+        }
+        (xs, merits)
+    };
+    let (plain, _) = run(false);
+    // Newton from 2: −3.54, 13.95, −279.3, …; only ε keeps it from going further out, and it
+    // never comes back.
+    assert!((plain[0] + 3.5357).abs() < 1e-3, "{plain:?}");
+    assert!((plain[1] - 13.949).abs() < 1e-2, "{plain:?}");
+    assert!(plain[1..].iter().all(|x| x.abs() > 10.0), "{plain:?}");
+    assert!(plain.iter().any(|x| x.abs() > 200.0), "{plain:?}");
+    let (controlled, merits) = run(true);
+    assert!(controlled[11].abs() < 1e-9, "{controlled:?}");
+    for w in merits.windows(2) {
+        assert!(
+            w[0].1 <= w[0].0 && w[1].0 <= w[0].1,
+            "merit rose: {merits:?}"
+        );
+    }
+    assert!(merits[0].0 > 1.2 && merits[11].1 < 1e-18, "{merits:?}");
 }
 
 #[test]
@@ -85,6 +147,10 @@ fn one_linear_step_matches_the_regularized_least_squares_formula() {
         target: 3.0,
         w: 2.0,
     });
+    // The formula is the plain step: no trust radius in the way (it moves x by up to 4 L).
+    app.world_mut()
+        .resource_mut::<SolverSettings>()
+        .trust_radius = 1e9;
     let eps = app.world().resource::<SolverSettings>().epsilon;
     step_design(app.world_mut(), e).unwrap();
     let p = &app.world().get::<Positions>(e).unwrap().0;

@@ -100,7 +100,11 @@ pub(super) fn solver(ui: &mut egui::Ui, edits: &mut Edits) {
             );
             let n =
                 ui.add(egui::Slider::new(&mut s.steps_per_frame, 1..=20).text("steps per frame"));
-            let changed = [&e, &d, &n];
+            let t = ui.add(
+                egui::Slider::new(&mut s.max_trials, 1..=8)
+                    .text("trials per step (a rejected trial raises ε)"),
+            );
+            let changed = [&e, &d, &n, &t];
             if changed.iter().any(|r| r.changed()) {
                 if changed.iter().any(|r| starts_edit(r)) {
                     edits.begin();
