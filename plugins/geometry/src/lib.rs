@@ -24,9 +24,9 @@ pub use planarity::Planarity;
 use bevy_app::{App, Plugin};
 use nervi_core::solver::NerviAppExt;
 
-/// Weight factor of hard constraints (supports, fixed vertices) relative to weight 1: their
-/// rows count 100² = 10⁴ times as much in the least-squares step, so they hold to ~10⁻⁴ of an
-/// edge length per step while still being least-squares rows (no elimination needed).
+/// Weight factor of hard rows (gliding supports) relative to weight 1: they count 100² = 10⁴
+/// times as much in the least-squares step, so they hold to ~10⁻⁴ of an edge length per step.
+/// Fixed vertices need no factor: they are held and eliminated (see `fixed.rs`).
 pub const HARD_WEIGHT: f64 = 100.0;
 
 /// Registers every geometric constraint and energy. Closeness and fairness are energies: they
