@@ -57,6 +57,16 @@ enum Command {
         /// Equilibrium: write the unbalanced force at every free vertex (CSV).
         #[arg(long)]
         residuals: Option<PathBuf>,
+        /// Offset distance D in metres for --out-offset / --out-axes (conical: face offset,
+        /// circular: vertex offset).
+        #[arg(long)]
+        offset: Option<f64>,
+        /// Write the offset mesh at distance D (OBJ).
+        #[arg(long)]
+        out_offset: Option<PathBuf>,
+        /// Write the node axes (CSV: vertex,ax,ay,az; unit offset directions).
+        #[arg(long)]
+        out_axes: Option<PathBuf>,
     },
     /// Benchmarks; each prints JSON lines.
     /// Open the interactive form-finding playground.
@@ -134,6 +144,9 @@ fn run(cli: Cli) -> Result<(), String> {
             forces,
             reactions,
             residuals,
+            offset,
+            out_offset,
+            out_axes,
         } => solve(
             &input,
             Outputs {
@@ -142,6 +155,9 @@ fn run(cli: Cli) -> Result<(), String> {
                 forces,
                 reactions,
                 residuals,
+                offset,
+                out_offset,
+                out_axes,
             },
             iterations,
             constraints,
@@ -235,11 +251,54 @@ fn load(
 
 /// Files `nervi solve` writes.
 struct Outputs {
+    offset: Option<f64>,
+    out_offset: Option<PathBuf>,
+    out_axes: Option<PathBuf>,
     mesh: Option<PathBuf>,
     json: Option<PathBuf>,
     forces: Option<PathBuf>,
     reactions: Option<PathBuf>,
     residuals: Option<PathBuf>,
+}
+
+/// Which offset a conical (face offset) or circular (vertex offset) design has.
+#[derive(Debug, Clone, Copy)]
+enum OffsetKind {
+    Face,
+    Vertex,
+}
+
+/// The offset `--out-offset`/`--out-axes` ask for, checked before the solve.
+fn offset_request(scene: &Scene, files: &Outputs) -> Result<Option<(OffsetKind, f64)>, String> {
+    let wants = files.out_offset.is_some() || files.out_axes.is_some();
+    let d = match (files.offset, wants) {
+        (None, false) => return Ok(None),
+        (Some(_), false) => {
+            return Err("--offset needs --out-offset OFFSET.obj or --out-axes AXES.csv".into());
+        }
+        (None, true) => return Err("--out-offset and --out-axes need --offset D (metres)".into()),
+        (Some(d), true) if !(d.is_finite() && d != 0.0) => {
+            return Err(format!(
+                "--offset {d}: expected a non-zero distance in metres"
+            ));
+        }
+        (Some(d), true) => d,
+    };
+    let has = |n: &str| scene.constraints.iter().any(|(c, _)| c == n);
+    match (has("conical"), has("circular")) {
+        (true, false) => Ok(Some((OffsetKind::Face, d))),
+        (false, true) => Ok(Some((OffsetKind::Vertex, d))),
+        (true, true) => Err(
+            "--offset: the design is both conical (face offset) and circular (vertex offset); \
+             solve it with one of them"
+                .into(),
+        ),
+        (false, false) => Err(
+            "--offset needs `conical` (face offset) or `circular` (vertex offset) among the \
+             constraints"
+                .into(),
+        ),
+    }
 }
 
 fn write(path: &Path, text: &str) -> Result<(), String> {
@@ -266,6 +325,7 @@ fn solve(
             input.display()
         ));
     }
+    let offset_kind = offset_request(&scene, &files)?;
     let max_iterations = iterations.unwrap_or(scene.settings.max_iterations);
     let mut app = nervi::headless_app();
     let world = app.world_mut();
@@ -303,6 +363,25 @@ fn solve(
     if let Some(path) = &files.mesh {
         let p = &world.get::<Positions>(e).expect("design has positions").0;
         write_obj(path, &scene.data.mesh, p).map_err(|e| e.to_string())?;
+    }
+    if let Some((kind, d)) = offset_kind {
+        let p = &world.get::<Positions>(e).expect("design has positions").0;
+        let mesh = &scene.data.mesh;
+        let moved = match kind {
+            OffsetKind::Face => nervi_geometry::offset::face_offset(mesh, p, d).0,
+            OffsetKind::Vertex => nervi_geometry::offset::vertex_offset(mesh, p, d),
+        };
+        if let Some(path) = &files.out_offset {
+            write_obj(path, mesh, &moved).map_err(|e| e.to_string())?;
+        }
+        if let Some(path) = &files.out_axes {
+            let mut text = String::from("vertex,ax,ay,az\n");
+            for (v, (a, b)) in p.iter().zip(&moved).enumerate() {
+                let n = ((*b - *a) / d).normalize_or_zero();
+                text.push_str(&format!("{v},{},{},{}\n", n.x, n.y, n.z));
+            }
+            write(path, &text)?;
+        }
     }
     if let Some(path) = &files.json {
         let mut v = solve_json(&stats, &metrics, seconds);

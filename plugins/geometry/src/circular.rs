@@ -179,7 +179,21 @@ impl Constraint for Circularity {
     }
 
     fn metrics(&self, design: &DesignRef, x: &Vars, out: &mut Metrics) {
-        if let Some((max, mean)) = circularity_stats(design.mesh, &x.positions()) {
+        let (mesh, p) = (design.mesh, x.positions());
+        let defect = (0..mesh.n_faces())
+            .filter(|&f| mesh.face_degree(f) > 3)
+            .map(|f| crate::offset::vertex_offset_defect_deg(mesh, &p, f))
+            .reduce(f64::max);
+        if let Some(d) = defect {
+            out.push(
+                Self::NAME,
+                "circular_offset_max_deg",
+                "max vertex-offset defect",
+                d,
+                "°",
+            );
+        }
+        if let Some((max, mean)) = circularity_stats(design.mesh, &p) {
             out.push(
                 Self::NAME,
                 "circular_max_pct",

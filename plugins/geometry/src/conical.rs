@@ -2,20 +2,29 @@
 //! tangent to a common cone of revolution, so their planes offset by a constant distance meet
 //! again in a point: the mesh has a face offset (Liu et al. 2006).
 //!
-//! The solver uses the axis form, because it is quadratic: per vertex an auxiliary unit axis
-//! aᵥ and cosine γᵥ with nₖ·aᵥ − γᵥ = 0 for the four incident face normals and aᵥ·aᵥ − 1 = 0,
-//! plus nᶠ·(vₖ₊₁ − vₖ)/L = 0 and nᶠ·nᶠ = 1 on every face (as [`crate::Planarity`] writes them,
-//! so that Conical works alone; with Planarity present they only weight planarity more).
+//! Rows: per regular vertex (interior, valence 4, four quads) the angle criterion
+//! ω₁ − ω₂ + ω₃ − ω₄ = 0 (radians; ωₖ the face angles at the vertex in cyclic order), which
+//! with planar faces is what conical means — the cone touches every face plane inside the
+//! face's own sector — plus nᶠ·(vₖ₊₁ − vₖ)/L = 0 and nᶠ·nᶠ = 1 on every face (as
+//! [`crate::Planarity`] writes them, so that Conical works alone).
 //!
-//! The thesis's angle criterion ω₁ + ω₃ = ω₂ + ω₄ (face angles in cyclic order) is the
-//! reported metric. On planar quads it is equivalent to the axis form only for non-degenerate
-//! stars: a flat star (one normal) or a star with a flat edge (two equal normals, and any
-//! three normals lie on a circle) satisfies the axis form whatever its angles, and stars near
-//! those — gently curved surfaces with noise of the order of the bending — can converge to
-//! axis-form solutions whose cone touches a face plane outside the face's sector, missing the
-//! angle criterion by twice that overshoot. Their face offset still exists, so a second metric,
-//! the spread of the normals' angles to the best axis, measures what the rows enforce.
-//! Only interior vertices of valence 4 whose faces are all quads get cone rows.
+//! Why the angle row, although it is not quadratic, instead of the quadratic axis form
+//! nₖ·aᵥ − γᵥ = 0, aᵥ·aᵥ = 1 (an auxiliary unit axis and cosine per vertex) the first version
+//! used: the axis form admits spurious solutions. A flat star (one normal) or a star with a flat edge (two equal normals, and any
+//! three normals lie on a circle) satisfies it whatever its angles, and stars near those —
+//! gently curved surfaces with noise of the order of the bending, or any mesh that fairness
+//! flattens — converge to axis-form solutions whose cone touches a face plane outside the
+//! face's sector, missing the angle criterion by twice that overshoot (a freeform conical mesh
+//! of 1,100 vertices ended at 31° mean, 120° max under planarity, conical, fairness and
+//! closeness). Kept beside the angle rows, the axis rows also slowed the solve down: on a
+//! 16 × 12 freeform roof they stalled at 0.08 % planarity with the auxiliary axes 1.8° off,
+//! where the angle rows alone reach 0.003 %. The angle is smooth wherever the star is not
+//! degenerate (face angles in (0, π)), and the step control absorbs its curvature; the node
+//! axes of the face offset come from the geometry (`offset.rs`).
+//!
+//! Metrics: the angle defect, the spread of the normals' angles to their best axis, and the
+//! face-offset error (the offset planes' distance from their common point at a 1 m offset,
+//! see [`crate::offset`]).
 
 use crate::planarity::{
     FACE_NORMALS, declare_face_normals, init_face_normals, push_face_plane_rows,
@@ -24,12 +33,7 @@ use bevy_ecs::prelude::*;
 use glam::DMat3;
 use nervi_core::mesh::{DVec3, PolyMesh, angle_between};
 use nervi_core::prelude::*;
-use nervi_core::solver::cols3;
-
-/// Block of cone axes, 3 per vertex (unused where a vertex is not regular).
-pub const VERTEX_CONE_AXES: &str = "vertex_cone_axes";
-/// Block of cone cosines nₖ·aᵥ, 1 per vertex.
-pub const VERTEX_CONE_COS: &str = "vertex_cone_cos";
+use nervi_core::solver::entries;
 
 #[derive(Component, Debug, Clone, PartialEq)]
 pub struct Conical {
@@ -122,6 +126,29 @@ fn stats(mesh: &PolyMesh, f: impl Fn(usize) -> Option<f64>) -> Option<(f64, f64)
     Some((max, errs.iter().sum::<f64>() / errs.len() as f64))
 }
 
+/// ω₁ − ω₂ + ω₃ − ω₄ at the regular vertex `v` (radians) and its gradient with respect to `v`
+/// and its four neighbours (`v` first).
+fn angle_criterion(x: &Vars, mesh: &PolyMesh, v: usize) -> (f64, [(usize, DVec3); 5]) {
+    let nb = mesh.vertex_neighbors(v);
+    let pv = x.position(v);
+    let mut grad = [(v, DVec3::ZERO); 5];
+    for (k, &u) in nb.iter().enumerate().take(4) {
+        grad[k + 1].0 = u;
+    }
+    let mut phi = 0.0;
+    for k in 0..4 {
+        let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+        let (i, j) = (k + 1, (k + 1) % 4 + 1);
+        let (theta, ga, gb) =
+            entries::angle_gradient(x.position(grad[i].0) - pv, x.position(grad[j].0) - pv);
+        phi += sign * theta;
+        grad[i].1 += sign * ga;
+        grad[j].1 += sign * gb;
+        grad[0].1 -= sign * (ga + gb);
+    }
+    (phi, grad)
+}
+
 /// Max and mean angle-sum defect (degrees) over the regular vertices.
 pub fn conical_stats(mesh: &PolyMesh, p: &[DVec3]) -> Option<(f64, f64)> {
     stats(mesh, |v| angle_defect_deg(mesh, p, v))
@@ -135,35 +162,16 @@ impl Constraint for Conical {
     }
 
     fn variables(&self, design: &DesignRef, layout: &mut LayoutBuilder) {
-        let nv = design.mesh.n_vertices();
         declare_face_normals(design.mesh, layout);
-        layout.add(VERTEX_CONE_AXES, nv, 3, 1.0);
-        layout.add(VERTEX_CONE_COS, nv, 1, 1.0);
     }
 
     fn initialize(&self, design: &DesignRef, layout: &Layout, x: &mut [f64]) {
         init_face_normals(design, layout, x);
-        let (ab, gb) = (
-            layout.block(VERTEX_CONE_AXES).expect("declared"),
-            layout.block(VERTEX_CONE_COS).expect("declared"),
-        );
-        let (mesh, p) = (design.mesh, design.initial);
-        for v in 0..mesh.n_vertices() {
-            let normals = star_normals(mesh, p, v);
-            let a = best_axis(&normals, mesh.vertex_normal(p, v));
-            let gamma = normals.iter().map(|n| n.dot(a)).sum::<f64>() / normals.len().max(1) as f64;
-            x[ab.col(v, 0)..ab.col(v, 0) + 3].copy_from_slice(&a.to_array());
-            x[gb.col(v, 0)] = gamma;
-        }
     }
 
     fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows) {
         let mesh = design.mesh;
-        let (nb, ab, gb) = (
-            x.block(FACE_NORMALS),
-            x.block(VERTEX_CONE_AXES),
-            x.block(VERTEX_CONE_COS),
-        );
+        let nb = x.block(FACE_NORMALS);
         let inv_l = 1.0 / design.length_scale;
         out.par_fill(mesh.n_faces(), |f, out| {
             let face = mesh.face(f);
@@ -175,27 +183,12 @@ impl Constraint for Conical {
             if !is_regular_vertex(mesh, v) {
                 return;
             }
-            let (a, ac) = (x.vec3(ab, v), cols3(ab, v));
-            let gc = gb.col(v, 0);
-            for f in faces_around(mesh, v) {
-                let (n, nc) = (x.vec3(nb, f), cols3(nb, f));
-                out.push(
-                    &[
-                        (nc[0], a.x),
-                        (nc[1], a.y),
-                        (nc[2], a.z),
-                        (ac[0], n.x),
-                        (ac[1], n.y),
-                        (ac[2], n.z),
-                        (gc, -1.0),
-                    ],
-                    n.dot(a) - x.x[gc],
-                );
+            let (phi, grad) = angle_criterion(x, mesh, v);
+            let mut e = Vec::with_capacity(15);
+            for (u, g) in grad {
+                e.extend(entries::vec3(x.position_cols(u), g));
             }
-            out.push(
-                &[(ac[0], 2.0 * a.x), (ac[1], 2.0 * a.y), (ac[2], 2.0 * a.z)],
-                a.length_squared() - 1.0,
-            );
+            out.push(&e, phi);
         });
     }
 
@@ -226,6 +219,16 @@ impl Constraint for Conical {
                 "°",
             );
         }
+        let (_, err) = crate::offset::face_offset(mesh, &p, 1.0);
+        if let Some((max, _)) = stats(mesh, |v| is_regular_vertex(mesh, v).then(|| err[v])) {
+            out.push(
+                Self::NAME,
+                "conical_offset_max_mm",
+                "max face-offset error at 1 m",
+                1e3 * max,
+                "mm",
+            );
+        }
     }
 }
 #[cfg(test)]
@@ -245,15 +248,15 @@ mod tests {
         app.world_mut().entity_mut(e).insert(Conical::default());
         let r = check_constraint::<Conical>(app.world(), e, FdOptions::default());
         assert!(r.max_residual > 1e-3, "{}", r.max_residual);
-        // 16 quads × (4 edges + 1) planarity rows, 9 interior vertices × (4 + 1) cone rows.
-        assert_eq!(r.rows, 16 * 5 + 9 * 5);
+        // 16 quads × (4 edges + 1) planarity rows, 1 angle row per interior vertex.
+        assert_eq!(r.rows, 16 * 5 + 9);
         r.assert_ok(1e-6);
     }
 
     #[test]
     fn surfaces_of_revolution_are_conical() {
-        // Meridian/parallel meshes are principal meshes: the angle sums balance, and the
-        // initialized axes satisfy every row (they are exact least-squares axes).
+        // Meridian/parallel meshes are principal meshes: the angle sums balance, and every row
+        // holds at the initial point.
         let torus = torus_patch(3.0, 1.0, (0.0, 1.5), (-2.5, 2.0), 6, 7);
         let cone = cone_frustum_patch(3.0, 1.0, 2.0, 2.0, 8, 4);
         for data in [torus, cone] {
@@ -302,11 +305,51 @@ mod tests {
         assert_eq!(axis_spread_deg(&data.mesh, &data.positions, 4), Some(0.0));
     }
 
-    /// Noise of 3 % of the edge length: at 10 % (the circular test's level) the noise tilts the
-    /// faces as much as the curvature bends them, the stars' Gauss images are scrambled, and the
-    /// nearest axis-form solutions miss the angle criterion (see the module docs).
+    /// The axis form's spurious solutions, rejected: a flat quad grid whose interior vertices
+    /// are moved in its plane is planar and satisfies every axis-form row (one normal, a = n,
+    /// γ = 1), yet its stars miss the angle criterion by degrees. The angle rows see that, and
+    /// the solver makes the stars conical (ω₁ + ω₃ = ω₂ + ω₄) while the grid stays flat.
     #[test]
-    fn noisy_torus_becomes_conical_and_stays_on_the_torus() {
+    fn flat_stars_that_satisfy_the_axis_form_are_made_conical() {
+        let mut data = quad_grid(4, 4, 4.0, 4.0);
+        let mesh = data.mesh.clone();
+        nervi_core::mesh::primitives::add_noise(&mut data.positions, 0.25, 9, |v| {
+            mesh.is_boundary_vertex(v)
+        });
+        for p in &mut data.positions {
+            p.z = 0.0;
+        }
+        let (before, _) = conical_stats(&mesh, &data.positions).unwrap();
+        assert!(before > 5.0, "{before}");
+        let spread = (0..mesh.n_vertices())
+            .filter_map(|v| axis_spread_deg(&mesh, &data.positions, v))
+            .fold(0.0, f64::max);
+        assert!(spread < 1e-9, "the axis form holds: {spread}");
+        let supports = Supports::boundary(&mesh, Support::Fixed);
+        let (mut app, e) = app_with_design(data);
+        app.world_mut().entity_mut(e).insert((
+            supports,
+            Conical::default(),
+            FixedVertices::default(),
+        ));
+        // At the start only the angle rows are off, by the defect (ω₁ − ω₂ + ω₃ − ω₄ per star).
+        let opts = FdOptions {
+            perturbation: 0.0,
+            ..FdOptions::default()
+        };
+        let r = check_constraint::<Conical>(app.world(), e, opts);
+        r.assert_ok(1e-6);
+        assert!((r.max_residual - before.to_radians()).abs() < 1e-9, "{r:?}");
+        run(&mut app, e, 20);
+        let p = positions(&app, e);
+        let (after, _) = conical_stats(&mesh, &p).unwrap();
+        assert!(after < 1e-3, "{before}° -> {after}°");
+        assert!(p.iter().all(|q| q.z.abs() < 1e-9), "stays flat");
+    }
+
+    /// Noise of 3 % of the edge length on a torus patch of meridians and parallels.
+    #[test]
+    fn noisy_torus_becomes_conical_and_stays_near_the_torus() {
         let (data, supports) = noisy_torus(0.03);
         let (initial_max, _) = conical_stats(&data.mesh, &data.positions).unwrap();
         let initial_dist = torus_distance(&data.positions);
@@ -327,8 +370,11 @@ mod tests {
             m.get("conical_mean_deg").unwrap()
         );
         assert!(initial_max > 5.0, "{initial_max}");
-        assert!(max < 0.5, "max conical defect {max}°");
+        assert!(max < 1e-3, "max conical defect {max}°");
         assert!(spread < 0.01, "axis spread {spread}°");
-        assert!(dist < 0.75 * initial_dist, "{dist}");
+        // Exactly conical needs more than removing the noise (the axis form alone stopped at
+        // spurious stars near the input, 0.5° off): the mesh stays within twice the noise of
+        // the torus, with nothing but weak fairness holding it there.
+        assert!(dist < 2.0 * initial_dist, "{dist}");
     }
 }

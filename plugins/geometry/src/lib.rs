@@ -11,6 +11,7 @@ pub mod conical;
 pub mod fairness;
 pub mod fixed;
 pub mod gliding;
+pub mod offset;
 pub mod planarity;
 
 pub use circular::Circularity;

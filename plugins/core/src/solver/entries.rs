@@ -37,9 +37,48 @@ pub fn dot_difference(
     (e, n.dot(d))
 }
 
+/// The angle θ ∈ [0, π] between vectors a and b and its gradients ∂θ/∂a, ∂θ/∂b:
+/// (â cos θ − b̂)/(|a| sin θ) and (b̂ cos θ − â)/(|b| sin θ). Where the angle is 0 or π (or a
+/// vector vanishes) the gradients are zero: the angle is not differentiable there, and zero
+/// keeps a row's pattern while the step control deals with the kink.
+pub fn angle_gradient(a: DVec3, b: DVec3) -> (f64, DVec3, DVec3) {
+    let theta = crate::mesh::angle_between(a, b);
+    let (la, lb) = (a.length(), b.length());
+    let s = theta.sin();
+    if la == 0.0 || lb == 0.0 || s < 1e-12 {
+        return (theta, DVec3::ZERO, DVec3::ZERO);
+    }
+    let (ua, ub, c) = (a / la, b / lb, theta.cos());
+    (theta, (ua * c - ub) / (la * s), (ub * c - ua) / (lb * s))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn angle_gradient_matches_central_differences() {
+        let (a, b) = (DVec3::new(1.0, 0.2, -0.3), DVec3::new(-0.4, 1.1, 0.5));
+        let (theta, ga, gb) = angle_gradient(a, b);
+        assert!((theta - crate::mesh::angle_between(a, b)).abs() < 1e-15);
+        let h = 1e-6;
+        for k in 0..3 {
+            let e = [DVec3::X, DVec3::Y, DVec3::Z][k] * h;
+            let da = (crate::mesh::angle_between(a + e, b) - crate::mesh::angle_between(a - e, b))
+                / (2.0 * h);
+            let db = (crate::mesh::angle_between(a, b + e) - crate::mesh::angle_between(a, b - e))
+                / (2.0 * h);
+            assert!(
+                (da - ga[k]).abs() < 1e-8 && (db - gb[k]).abs() < 1e-8,
+                "{k}"
+            );
+        }
+        // Right angle between the axes: moving b towards a closes it at rate 1/|b|.
+        let (t, _, gb) = angle_gradient(DVec3::X, 2.0 * DVec3::Y);
+        assert!((t - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
+        assert!((gb - DVec3::new(-0.5, 0.0, 0.0)).length() < 1e-15);
+        assert_eq!(angle_gradient(DVec3::X, DVec3::X).1, DVec3::ZERO);
+    }
 
     #[test]
     fn dot_difference_gradient_matches_hand_derivation() {

@@ -79,7 +79,9 @@ impl NormalPattern {
         for j in 0..n as u64 {
             keyed.push(((j << 32) | j, [u32::MAX, u32::MAX]));
         }
-        keyed.par_sort_unstable_by_key(|&(k, _)| k);
+        // By slot and then by the pair: the order of the products summed into a slot is fixed,
+        // so the matrix (and the solve) is the same bit for bit on every run.
+        keyed.par_sort_unstable();
 
         let mut col_ptr = vec![0usize; n + 1];
         let mut row_idx = Vec::new();

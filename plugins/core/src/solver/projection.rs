@@ -163,25 +163,18 @@ struct System {
 
 /// When to try conjugate gradients on the previous factor instead of refactoring.
 ///
-/// A CG iteration costs about one pair of triangular solves, so CG may spend at most half a
-/// factorization's worth of them; after a failure (early steps, large changes) it is not tried
-/// again for 1, 2, 4, … steps, so failed attempts cost little over a solve.
+/// CG gets `cg_max_iterations` and gives up after its first iteration when its rate cannot
+/// reach the tolerance in them; after a failure (early steps, large changes) it is not tried
+/// again for 1, 2, 4, … steps, so failed attempts cost little over a solve. The budget is a
+/// count, not a share of measured factorization time: a time-based budget made the same solve
+/// take different paths from run to run.
 #[derive(Debug, Default, Clone)]
 struct ReusePolicy {
-    factor_ms: f64,
-    solve_ms: f64,
     backoff: usize,
     skip: usize,
 }
 
 impl ReusePolicy {
-    fn iteration_budget(&self, max: usize) -> usize {
-        if self.solve_ms <= 0.0 {
-            return max;
-        }
-        ((0.5 * self.factor_ms / self.solve_ms) as usize).clamp(2, max)
-    }
-
     fn record(&mut self, success: bool) {
         if success {
             self.backoff = 0;
@@ -831,7 +824,7 @@ impl System {
                 let t = Instant::now();
                 let limits = CgLimits {
                     tol: settings.cg_tolerance,
-                    max_iter: self.reuse.iteration_budget(settings.cg_max_iterations),
+                    max_iter: settings.cg_max_iterations,
                 };
                 let system = (normal, self.matrix.as_slice());
                 let result = pcg(system, factor, &self.b, &mut self.y, limits, &mut self.cg);
@@ -873,8 +866,6 @@ impl System {
         self.y.copy_from_slice(&self.b);
         factor.solve_in_place(&mut self.y);
         let direct_ms = ms(t);
-        self.reuse.factor_ms = factor_ms;
-        self.reuse.solve_ms = direct_ms;
         Ok(Solved {
             refactored: true,
             cg_iterations: 0,
@@ -883,23 +874,30 @@ impl System {
         })
     }
 
-    /// The merit the linearization predicts after the step `y`: Σₖ (ωφₖ + ∇(ωφₖ)·y)².
+    /// The merit the linearization predicts after the step `y`: Σₖ (ωφₖ + ∇(ωφₖ)·y)². Summed
+    /// in fixed blocks, so that the result, and every accept/reject decision made with it, does
+    /// not depend on how the threads were scheduled.
     fn model_merit(&self) -> f64 {
+        const BLOCK: usize = 2048;
         let p = &self.row_pattern;
-        (0..p.n_rows())
+        let blocks: Vec<f64> = (0..p.n_rows().div_ceil(BLOCK))
             .into_par_iter()
-            .with_min_len(1024)
-            .map(|k| {
-                let range = p.row(k);
-                let jy: f64 = p.cols[range.clone()]
-                    .iter()
-                    .zip(&self.w[range])
-                    .map(|(&c, &w)| w * self.y[c as usize])
-                    .sum();
-                let g = jy - self.r[k];
-                g * g
+            .map(|b| {
+                (b * BLOCK..((b + 1) * BLOCK).min(p.n_rows()))
+                    .map(|k| {
+                        let range = p.row(k);
+                        let jy: f64 = p.cols[range.clone()]
+                            .iter()
+                            .zip(&self.w[range])
+                            .map(|(&c, &w)| w * self.y[c as usize])
+                            .sum();
+                        let g = jy - self.r[k];
+                        g * g
+                    })
+                    .sum::<f64>()
             })
-            .sum()
+            .collect();
+        blocks.iter().sum()
     }
 }
 

@@ -75,7 +75,7 @@ impl Default for SolverSettings {
             max_trials: 8,
             trust_radius: 1.0,
             energy_fade_residual: 0.01,
-            energy_floor: 0.1,
+            energy_floor: 0.03,
         }
     }
 }
