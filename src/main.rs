@@ -1,5 +1,6 @@
 //! The `nervi` command line: `solve` (headless form-finding) and `bench` (JSON timings).
 
+#[cfg(feature = "viewer")]
 mod view_cmd;
 
 use clap::{Parser, Subcommand};
@@ -68,9 +69,22 @@ enum Command {
         #[arg(long)]
         out_axes: Option<PathBuf>,
     },
-    /// Benchmarks; each prints JSON lines.
+    /// List every registered constraint and energy (name, kind, default weight, scene keys,
+    /// metrics, description).
+    Constraints {
+        /// As JSON (an array of objects).
+        #[arg(long)]
+        json: bool,
+    },
     /// Open the interactive form-finding playground.
+    #[cfg(feature = "viewer")]
     View(view_cmd::ViewArgs),
+    /// (This build has no playground: it was built without the `viewer` feature.)
+    #[cfg(not(feature = "viewer"))]
+    View {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
+        args: Vec<String>,
+    },
     /// Remesh a surface into quads along principal curvature (or a given) field.
     Remesh(nervi::remesh_cmd::RemeshArgs),
     /// Benchmarks; each prints JSON lines.
@@ -207,7 +221,23 @@ fn run(cli: Cli) -> Result<(), String> {
             println!("{}", nervi::remesh_cmd::bench(grid, edge)?);
             Ok(())
         }
+        #[cfg(feature = "viewer")]
         Command::View(args) => view_cmd::run(args),
+        Command::Constraints { json } => {
+            let registry = nervi::scene::registry();
+            if json {
+                println!("{:#}", nervi::report::constraints_json(&registry));
+            } else {
+                print!("{}", nervi::report::constraints_table(&registry));
+            }
+            Ok(())
+        }
+        #[cfg(not(feature = "viewer"))]
+        Command::View { .. } => Err(
+            "this nervi was built without the playground (cargo feature `viewer`); \
+             build it with `cargo build --release` to use `nervi view`"
+                .into(),
+        ),
         Command::Remesh(args) => nervi::remesh_cmd::run(args),
     }
 }

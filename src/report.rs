@@ -9,6 +9,48 @@ use std::fmt::Write;
 /// Mean equilibrium error at which the thesis calls a post-optimization successful (§4.5).
 pub const EQUILIBRIUM_TARGET_PCT: f64 = 1.0;
 
+/// `nervi constraints --json`: every registered term.
+pub fn constraints_json(registry: &nervi_core::solver::TermRegistry) -> Value {
+    Value::Array(
+        registry
+            .entries()
+            .iter()
+            .map(|e| {
+                json!({
+                    "name": e.name,
+                    "kind": e.kind_name(),
+                    "default_weight": e.default_weight,
+                    "scene_keys": e.scene_keys,
+                    "metrics": e.metrics,
+                    "description": e.description,
+                })
+            })
+            .collect(),
+    )
+}
+
+/// `nervi constraints`: one block per registered term.
+pub fn constraints_table(registry: &nervi_core::solver::TermRegistry) -> String {
+    let mut s = String::new();
+    for e in registry.entries() {
+        let _ = writeln!(
+            s,
+            "{:<12} {:<21} default weight {}\n    {}",
+            e.name,
+            e.kind_name(),
+            e.default_weight,
+            e.description
+        );
+        if !e.scene_keys.is_empty() {
+            let _ = writeln!(s, "    [{}] {}", e.name, e.scene_keys.join(", "));
+        }
+        if !e.metrics.is_empty() {
+            let _ = writeln!(s, "    metrics: {}", e.metrics.join(", "));
+        }
+    }
+    s
+}
+
 /// The JSON object written by `nervi solve --json`.
 pub fn solve_json(stats: &SolverStats, metrics: &Metrics, seconds: f64) -> Value {
     let mut o = Map::new();

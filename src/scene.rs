@@ -1,31 +1,19 @@
-//! Scene files (TOML): a mesh, supports, loads, constraints with weights, solver settings.
-//! The schema is documented in README.md; unknown keys are errors, not silently ignored.
+//! Scene files (TOML): a mesh, supports, loads, constraints with weights, solver settings, and
+//! per constraint an optional table `[name]` of its settings. The schema is documented in
+//! README.md; unknown keys are errors, not silently ignored. Which constraints exist, their
+//! default weights and what their tables hold come from the [`TermRegistry`] (the plugins),
+//! not from this file.
 
 use bevy_ecs::prelude::*;
 use nervi_core::mesh::obj::read_obj;
 use nervi_core::mesh::{MeshData, primitives};
 use nervi_core::prelude::*;
-use nervi_core::solver::{DesignSettings, Ordering};
-use nervi_equilibrium::{AllowableStress, Equilibrium, EquilibriumMode, check_inputs};
-use nervi_geometry::{
-    Circularity, Closeness, Conical, Fairness, FixedVertices, Gliding, HandleTargets, Planarity,
-};
+use nervi_core::solver::{DesignSettings, Ordering, TermRegistry};
+use nervi_equilibrium::check_inputs;
+use nervi_geometry::{FixedVertices, Gliding, HandleTargets};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-
-/// Constraint and energy names accepted in scene files and by `--constraints`.
-pub const CONSTRAINT_NAMES: &[&str] = &[
-    "planarity",
-    "fairness",
-    "closeness",
-    "fixed",
-    "gliding",
-    "handles",
-    "circular",
-    "conical",
-    "equilibrium",
-];
 
 /// Loads given to a bare mesh (OBJ input, benchmarks) that asks for equilibrium: a steel
 /// gridshell's members (0.5 kN/m) and glazing with maintenance load (1.5 kN/m²).
@@ -46,8 +34,10 @@ pub enum SceneError {
     Invalid { file: String, message: String },
 }
 
+/// A scene file as written. Its sections are typed; any other top-level table must be the
+/// settings table of a registered constraint named in `[constraints]` (checked by
+/// [`Scene::from_spec`], which knows the registry).
 #[derive(Debug, Clone, Deserialize, Serialize, Default)]
-#[serde(deny_unknown_fields)]
 pub struct SceneFile {
     pub mesh: MeshSpec,
     #[serde(default)]
@@ -60,7 +50,9 @@ pub struct SceneFile {
     pub solver: SolverSpec,
     #[serde(default)]
     pub handles: Vec<HandleSpec>,
-    pub equilibrium: Option<EquilibriumSpec>,
+    /// Constraint tables, e.g. `[equilibrium]`, and anything misspelt (an error later).
+    #[serde(flatten)]
+    pub tables: BTreeMap<String, toml::Value>,
 }
 
 impl SceneFile {
@@ -84,18 +76,6 @@ impl SceneFile {
         std::fs::write(path, format!("{head}{body}"))
             .map_err(|e| format!("{}: cannot write: {e}", path.display()))
     }
-}
-
-/// `[equilibrium]`: settings of the `equilibrium` constraint.
-#[derive(Debug, Clone, Deserialize, Serialize, Default)]
-#[serde(deny_unknown_fields)]
-pub struct EquilibriumSpec {
-    /// "any" (default), "compression" or "tension".
-    pub mode: Option<String>,
-    /// Member strength for the fully stressed volume, MPa (default 235, steel S235).
-    pub sigma_mpa: Option<f64>,
-    /// Safety factor dividing `sigma_mpa` (default 1.1).
-    pub safety_factor: Option<f64>,
 }
 
 /// Either `file` (OBJ, relative to the scene file) or a `primitive`.
@@ -182,9 +162,19 @@ pub struct Scene {
     pub loads: Loads,
     pub handles: Handles,
     pub constraints: Vec<(String, f64)>,
+    /// The settings table of each constraint that has one (as JSON for the registry).
+    pub tables: BTreeMap<String, serde_json::Value>,
     pub settings: SolverSettings,
-    pub equilibrium_mode: EquilibriumMode,
-    pub allowable_stress: AllowableStress,
+    /// The terms a design may have (from the plugins the scene was loaded with).
+    pub registry: TermRegistry,
+}
+
+/// The registry of every plugin the `nervi` command runs ([`crate::NerviPlugins`]).
+pub fn registry() -> TermRegistry {
+    crate::headless_app()
+        .world()
+        .resource::<TermRegistry>()
+        .clone()
 }
 
 fn invalid(file: &str, message: impl Into<String>) -> SceneError {
@@ -195,14 +185,24 @@ fn invalid(file: &str, message: impl Into<String>) -> SceneError {
 }
 
 impl Scene {
-    /// Loads a scene file.
+    /// Loads a scene file with the `nervi` command's plugins.
     pub fn load(path: &Path) -> Result<Self, SceneError> {
-        let spec = SceneFile::load(path)?;
-        let dir = path.parent().unwrap_or(Path::new("."));
-        Self::from_spec(spec, dir, &path.display().to_string())
+        Self::load_with(path, &registry())
     }
 
-    pub fn from_spec(spec: SceneFile, dir: &Path, file: &str) -> Result<Self, SceneError> {
+    /// Loads a scene file for the terms of `registry` (an app with other plugins).
+    pub fn load_with(path: &Path, registry: &TermRegistry) -> Result<Self, SceneError> {
+        let spec = SceneFile::load(path)?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        Self::from_spec(spec, dir, &path.display().to_string(), registry)
+    }
+
+    pub fn from_spec(
+        spec: SceneFile,
+        dir: &Path,
+        file: &str,
+        registry: &TermRegistry,
+    ) -> Result<Self, SceneError> {
         let data = match (&spec.mesh.file, &spec.mesh.primitive) {
             (Some(f), None) => read_obj(&dir.join(f))?,
             (None, Some(p)) => primitive(p, &spec.mesh).map_err(|m| invalid(file, m))?,
@@ -285,22 +285,33 @@ impl Scene {
         }
         let mut constraints = Vec::new();
         for (name, &w) in &spec.constraints {
-            check_constraint(name, w).map_err(|m| invalid(file, m))?;
+            check_constraint(registry, name, w).map_err(|m| invalid(file, m))?;
             constraints.push((name.clone(), w));
         }
-        let settings = settings(&spec.solver).map_err(|m| invalid(file, m))?;
-        let has_equilibrium = constraints.iter().any(|(c, _)| c == "equilibrium");
-        let eq = match (&spec.equilibrium, has_equilibrium) {
-            (Some(_), false) => {
+        let mut tables = BTreeMap::new();
+        for (name, value) in &spec.tables {
+            if registry.entry(name).is_none() {
                 return Err(invalid(
                     file,
-                    "[equilibrium] is set but [constraints] has no `equilibrium`",
+                    format!(
+                        "unknown section [{name}] (sections: mesh, supports, loads, constraints, \
+                         solver, handles, and the table of a constraint: {})",
+                        registry.names().join(", ")
+                    ),
                 ));
             }
-            (e, _) => e.clone().unwrap_or_default(),
-        };
-        let (equilibrium_mode, allowable_stress) =
-            equilibrium_settings(&eq).map_err(|m| invalid(file, m))?;
+            if !spec.constraints.contains_key(name) {
+                return Err(invalid(
+                    file,
+                    format!("[{name}] is set but [constraints] has no `{name}`"),
+                ));
+            }
+            let json = serde_json::to_value(value).map_err(|e| invalid(file, e.to_string()))?;
+            tables.insert(name.clone(), json);
+        }
+        check_tables(registry, &constraints, &tables).map_err(|m| invalid(file, m))?;
+        let settings = settings(&spec.solver).map_err(|m| invalid(file, m))?;
+        let has_equilibrium = constraints.iter().any(|(c, _)| c == "equilibrium");
         if has_equilibrium {
             check_inputs(&data.mesh, &data.positions, Some(&supports), Some(&loads))
                 .map_err(|e| invalid(file, e.to_string()))?;
@@ -317,9 +328,9 @@ impl Scene {
             loads,
             handles,
             constraints,
+            tables,
             settings,
-            equilibrium_mode,
-            allowable_stress,
+            registry: registry.clone(),
         })
     }
 
@@ -329,14 +340,24 @@ impl Scene {
     }
 
     /// A scene for a bare mesh: boundary fixed, given constraints, default settings; with
-    /// `equilibrium`, the [`DEFAULT_LOADS`].
+    /// `equilibrium`, the [`DEFAULT_LOADS`]. With the `nervi` command's plugins.
     pub fn from_mesh(
         name: &str,
         data: MeshData,
         constraints: Vec<(String, f64)>,
     ) -> Result<Self, String> {
+        Self::from_mesh_with(name, data, constraints, &registry())
+    }
+
+    /// [`Scene::from_mesh`] for the terms of `registry`.
+    pub fn from_mesh_with(
+        name: &str,
+        data: MeshData,
+        constraints: Vec<(String, f64)>,
+        registry: &TermRegistry,
+    ) -> Result<Self, String> {
         for (c, w) in &constraints {
-            check_constraint(c, *w)?;
+            check_constraint(registry, c, *w)?;
         }
         let supports = Supports::boundary(&data.mesh, Support::Fixed);
         let mut loads = Loads::default();
@@ -353,13 +374,14 @@ impl Scene {
             loads,
             handles: Handles::default(),
             constraints,
+            tables: BTreeMap::new(),
             settings: SolverSettings::default(),
-            equilibrium_mode: EquilibriumMode::Any,
-            allowable_stress: AllowableStress::default(),
+            registry: registry.clone(),
         })
     }
 
-    /// Spawns the design entity with all its components.
+    /// Spawns the design entity with all its components. The world should know at least the
+    /// scene's terms (its registry); checked constraints cannot fail here.
     pub fn spawn(&self, world: &mut World) -> Entity {
         let e = spawn_design(world, &self.name, self.data.clone());
         let mut ent = world.entity_mut(e);
@@ -388,26 +410,20 @@ impl Scene {
             ent.insert(HandleTargets::default());
         }
         for (name, weight) in &self.constraints {
-            if name == "equilibrium" {
-                ent.insert((
-                    Equilibrium::new(*weight, self.equilibrium_mode),
-                    self.allowable_stress,
-                ));
-            } else {
-                insert_constraint(&mut ent, name, *weight);
-            }
+            let entry = self
+                .registry
+                .entry(name)
+                .expect("constraints are checked against the registry when loaded");
+            entry
+                .spawn(&mut ent, *weight, self.tables.get(name))
+                .expect("tables are checked when the scene is loaded");
         }
         e
     }
 }
 
-fn check_constraint(name: &str, weight: f64) -> Result<(), String> {
-    if !CONSTRAINT_NAMES.contains(&name) {
-        return Err(format!(
-            "unknown constraint `{name}` (known: {})",
-            CONSTRAINT_NAMES.join(", ")
-        ));
-    }
+fn check_constraint(registry: &TermRegistry, name: &str, weight: f64) -> Result<(), String> {
+    registry.require(name)?;
     if !weight.is_finite() || weight < 0.0 {
         return Err(format!(
             "constraint `{name}`: weight {weight} must be finite and ≥ 0"
@@ -416,44 +432,20 @@ fn check_constraint(name: &str, weight: f64) -> Result<(), String> {
     Ok(())
 }
 
-/// Adds the component of a named constraint (names from [`CONSTRAINT_NAMES`]).
-fn insert_constraint(ent: &mut EntityWorldMut, name: &str, weight: f64) {
-    match name {
-        "planarity" => ent.insert(Planarity { weight }),
-        "fairness" => ent.insert(Fairness { weight }),
-        "closeness" => ent.insert(Closeness::new(weight)),
-        "fixed" => ent.insert(FixedVertices { weight }),
-        "gliding" => ent.insert(Gliding { weight }),
-        "handles" => ent.insert(HandleTargets { weight }),
-        "circular" => ent.insert(Circularity { weight }),
-        "conical" => ent.insert(Conical { weight }),
-        // "equilibrium" carries settings: inserted by `Scene::spawn`.
-        _ => unreachable!("checked by check_constraint"),
-    };
-}
-
-fn equilibrium_settings(e: &EquilibriumSpec) -> Result<(EquilibriumMode, AllowableStress), String> {
-    let mode = match &e.mode {
-        None => EquilibriumMode::Any,
-        Some(m) => EquilibriumMode::parse(m).ok_or_else(|| {
-            format!("[equilibrium] mode = \"{m}\": expected any, compression or tension")
-        })?,
-    };
-    let mut stress = AllowableStress::default();
-    for (key, value, into) in [
-        ("sigma_mpa", e.sigma_mpa, &mut stress.sigma_mpa),
-        ("safety_factor", e.safety_factor, &mut stress.safety_factor),
-    ] {
-        if let Some(v) = value {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!(
-                    "[equilibrium] {key} = {v} must be a positive number"
-                ));
-            }
-            *into = v;
-        }
+/// Builds every term once on a scratch entity, so that a bad table is an error at load time.
+fn check_tables(
+    registry: &TermRegistry,
+    constraints: &[(String, f64)],
+    tables: &BTreeMap<String, serde_json::Value>,
+) -> Result<(), String> {
+    let mut world = World::new();
+    let mut e = world.spawn_empty();
+    for (name, weight) in constraints {
+        registry
+            .require(name)?
+            .spawn(&mut e, *weight, tables.get(name))?;
     }
-    Ok((mode, stress))
+    Ok(())
 }
 
 fn parse_support(s: &str) -> Option<Support> {
@@ -546,8 +538,18 @@ pub fn parse_ordering(s: &str) -> Result<Ordering, String> {
     }
 }
 
-/// Parses `planarity,fairness` and `planarity=1,fairness=0.01` into (name, weight) pairs.
+/// Parses `planarity,fairness` and `planarity=1,fairness=0.01` into (name, weight) pairs,
+/// with the `nervi` command's plugins.
 pub fn parse_constraint_list(
+    list: &str,
+    weights: Option<&str>,
+) -> Result<Vec<(String, f64)>, String> {
+    parse_constraint_list_with(&registry(), list, weights)
+}
+
+/// [`parse_constraint_list`] for the terms of `registry` (defaults from their registration).
+pub fn parse_constraint_list_with(
+    registry: &TermRegistry,
     list: &str,
     weights: Option<&str>,
 ) -> Result<Vec<(String, f64)>, String> {
@@ -574,24 +576,12 @@ pub fn parse_constraint_list(
             return Err(format!("--weights: `{k}` is not in --constraints"));
         }
     }
-    let out: Vec<(String, f64)> = names
-        .into_iter()
-        .map(|n| {
-            let weight = w.get(&n).copied().unwrap_or_else(|| default_weight(&n));
-            (n, weight)
-        })
-        .collect();
-    for (n, weight) in &out {
-        check_constraint(n, *weight)?;
+    let mut out = Vec::new();
+    for n in names {
+        let entry = registry.require(&n)?;
+        let weight = w.get(&n).copied().unwrap_or(entry.default_weight);
+        check_constraint(registry, &n, weight)?;
+        out.push((n, weight));
     }
     Ok(out)
-}
-
-/// Default weight of a constraint given by name only.
-pub fn default_weight(name: &str) -> f64 {
-    match name {
-        "fairness" => Fairness::default().weight,
-        "closeness" => Closeness::default().weight,
-        _ => 1.0,
-    }
 }

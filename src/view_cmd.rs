@@ -4,12 +4,12 @@
 //! equilibrium-specific panels and overlays.
 
 use clap::Args;
-use nervi::scene::{Scene, default_weight};
+use nervi::scene::{Scene, parse_constraint_list};
 use nervi_core::mesh::DVec3;
 use nervi_core::mesh::obj::read_obj;
 use nervi_render::{
     Cross, CrossField, CrossFieldSource, CrossFieldSources, DesignLoader, LoadedDesign,
-    TermControl, TermControls, ViewerConfig,
+    ViewerConfig,
 };
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -52,9 +52,6 @@ pub fn run(args: ViewArgs) -> Result<(), String> {
     let design = load(&args.input)?;
     let config = ViewerConfig {
         loader: Some(DesignLoader(Arc::new(load))),
-        controls: TermControls::default().with(TermControl::new::<nervi_equilibrium::Equilibrium>(
-            |c| &mut c.weight,
-        )),
         cross_fields: CrossFieldSources(vec![stress_directions()]),
         screenshot: args.screenshot.map(|p| (p, args.frames)),
         play: args.play,
@@ -76,9 +73,7 @@ fn load(path: &Path) -> Result<LoadedDesign, String> {
         Some("toml") => Scene::load(path).map_err(|e| e.to_string())?,
         Some("obj") => {
             let data = read_obj(path).map_err(|e| e.to_string())?;
-            let terms = ["planarity", "fairness", "closeness"]
-                .map(|n| (n.to_string(), default_weight(n)))
-                .to_vec();
+            let terms = parse_constraint_list("planarity,fairness,closeness", None)?;
             Scene::from_mesh(&label, data, terms)?
         }
         _ => {
@@ -101,13 +96,13 @@ fn load(path: &Path) -> Result<LoadedDesign, String> {
     })
 }
 
-/// Principal directions of the projected stress estimate (eq. 4.4) at the free vertices,
-/// drawn in plan and scaled by |principal value| over the largest one.
+/// Principal directions of the projected stress estimate (eq. 4.4, the `StressTensors`
+/// component the equilibrium plugin refreshes after every step) at the free vertices, drawn in
+/// plan and scaled by |principal value| over the largest one.
 fn stress_directions() -> CrossFieldSource {
     Arc::new(|world, entity| {
-        let out = nervi_equilibrium::outputs(world, entity)?;
-        let max = out
-            .stress
+        let stress = &world.get::<nervi_equilibrium::StressTensors>(entity)?.0;
+        let max = stress
             .iter()
             .flat_map(|s| s.principal)
             .filter(|v| v.is_finite())
@@ -116,8 +111,7 @@ fn stress_directions() -> CrossFieldSource {
             return None;
         }
         let positions = world.get::<nervi_core::schema::Positions>(entity)?;
-        let crosses = out
-            .stress
+        let crosses = stress
             .iter()
             .zip(&positions.0)
             .filter(|(s, _)| s.principal.iter().any(|v| *v != 0.0))

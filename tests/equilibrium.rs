@@ -297,15 +297,46 @@ fn forces_reactions_and_residuals_files_match_the_solved_mesh() {
     let (header, free) = csv(&residuals);
     assert_eq!(header, "vertex,rx_kN,ry_kN,rz_kN,residual_pct");
     assert_eq!(free.len(), 289 - 64);
-    // Σ reactions − Σ residuals = the total load, upwards (the bars' forces cancel in pairs).
-    let sum = |rows: &[Vec<f64>], k: usize| rows.iter().map(|r| r[k]).sum::<f64>();
-    let total = v["total_load_kN"].as_f64().unwrap();
-    assert!((sum(&supports, 3) - sum(&free, 3) - total).abs() < 1e-6 * total);
-    for k in [1, 2] {
-        assert!((sum(&supports, k) - sum(&free, k)).abs() < 1e-6 * total);
+    // Each reaction, recomputed from the written bar forces and mesh: the support holds what
+    // its bars push onto it, R = Σⱼ w(vⱼ − vₛ) + load ẑ — with the loads of the scene
+    // (0.5 kN/m members, 1.5 kN/m² panels, half/quarter shares as the README states).
+    let p = &mesh.positions;
+    let mut push = vec![nervi_core::mesh::DVec3::ZERO; p.len()];
+    let mut load = vec![0.0; p.len()];
+    for (row, [a, b]) in edges.iter().zip(mesh.mesh.edges()) {
+        let f = row[2] * (p[a] - p[b]);
+        push[a] += f;
+        push[b] -= f;
+        load[a] += 0.25 * row[4];
+        load[b] += 0.25 * row[4];
     }
+    for f in 0..mesh.mesh.n_faces() {
+        let face = mesh.mesh.face(f);
+        for &v in face {
+            load[v] += 1.5 * mesh.mesh.face_area(p, f) / face.len() as f64;
+        }
+    }
+    for r in &supports {
+        let s = r[0] as usize;
+        let expect = -push[s] + nervi_core::mesh::DVec3::Z * load[s];
+        let got = nervi_core::mesh::DVec3::new(r[1], r[2], r[3]);
+        assert!(
+            (got - expect).length() < 1e-9 * (1.0 + expect.length()),
+            "{s}: {got} vs {expect}"
+        );
+    }
+    // And the structure is balanced: the residuals are those of a solved design (the mean is
+    // the JSON's, and below the thesis's 1 %), and the reactions carry the whole load.
+    let sum = |rows: &[Vec<f64>], k: usize| rows.iter().map(|r| r[k]).sum::<f64>();
     let mean_pct = sum(&free, 4) / free.len() as f64;
     assert!((mean_pct - v["equilibrium_mean_pct"].as_f64().unwrap()).abs() < 1e-9);
+    assert!(mean_pct < 1.0, "{mean_pct} %");
+    let total = v["total_load_kN"].as_f64().unwrap();
+    assert!(
+        (sum(&supports, 3) - total).abs() < 0.01 * total,
+        "{} vs {total}",
+        sum(&supports, 3)
+    );
 }
 
 fn write_scene(name: &str, text: &str) -> PathBuf {

@@ -2,6 +2,8 @@
 //! driver (llvmpipe), and the picture shows the expected colour coding. `.ci/run` installs
 //! xvfb, mesa-vulkan-drivers and imagemagick (`convert` decodes the PNG here).
 
+#![cfg(feature = "viewer")]
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

@@ -133,50 +133,17 @@ pub fn principal_from_operator(w: &DMat3, n: DVec3) -> PrincipalCurvature {
     }
 }
 
-/// Eigen-decomposition of a symmetric 3×3 matrix by cyclic Jacobi rotations: eigenvalues and
-/// orthonormal eigenvectors (unsorted, `vecs[k]` belongs to `vals[k]`).
+/// Eigen-decomposition of a symmetric 3×3 matrix (nalgebra's `SymmetricEigen`): eigenvalues
+/// and orthonormal eigenvectors (unsorted, `vecs[k]` belongs to `vals[k]`).
 pub fn symmetric_eigen3(a: &DMat3) -> ([f64; 3], [DVec3; 3]) {
-    let mut m = [[0.0; 3]; 3];
-    for (i, row) in m.iter_mut().enumerate() {
-        for (j, x) in row.iter_mut().enumerate() {
-            // Symmetrize: callers may pass a matrix with round-off asymmetry.
-            *x = 0.5 * (a.col(j)[i] + a.col(i)[j]);
-        }
-    }
-    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    let scale = m.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();
-    for _sweep in 0..64 {
-        let off = m[0][1].powi(2) + m[0][2].powi(2) + m[1][2].powi(2);
-        if off.sqrt() <= 1e-17 * scale || off == 0.0 {
-            break;
-        }
-        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
-            if m[p][q] == 0.0 {
-                continue;
-            }
-            // Classic stable rotation (Golub & Van Loan 8.4): t = tan of the rotation angle.
-            let theta = (m[q][q] - m[p][p]) / (2.0 * m[p][q]);
-            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-            let t = if theta == 0.0 { 1.0 } else { t };
-            let c = 1.0 / (t * t + 1.0).sqrt();
-            let s = t * c;
-            for row in m.iter_mut() {
-                let (xp, xq) = (row[p], row[q]);
-                row[p] = c * xp - s * xq;
-                row[q] = s * xp + c * xq;
-            }
-            let (rp, rq) = (m[p], m[q]);
-            m[p] = std::array::from_fn(|k| c * rp[k] - s * rq[k]);
-            m[q] = std::array::from_fn(|k| s * rp[k] + c * rq[k]);
-            for row in v.iter_mut() {
-                let (xp, xq) = (row[p], row[q]);
-                row[p] = c * xp - s * xq;
-                row[q] = s * xp + c * xq;
-            }
-        }
-    }
-    let vals = [m[0][0], m[1][1], m[2][2]];
-    let vecs = [0, 1, 2].map(|k| DVec3::new(v[0][k], v[1][k], v[2][k]));
+    // Symmetrize: callers may pass a matrix with round-off asymmetry.
+    let m = nalgebra::Matrix3::from_fn(|i, j| 0.5 * (a.col(j)[i] + a.col(i)[j]));
+    let eig = nalgebra::SymmetricEigen::new(m);
+    let vals = [0, 1, 2].map(|k| eig.eigenvalues[k]);
+    let vecs = [0, 1, 2].map(|k| {
+        let c = eig.eigenvectors.column(k);
+        DVec3::new(c[0], c[1], c[2])
+    });
     (vals, vecs)
 }
 
@@ -472,7 +439,7 @@ mod tests {
     }
 
     #[test]
-    fn jacobi_eigen_decomposition() {
+    fn symmetric_eigen_decomposition() {
         let a = DMat3::from_cols_array(&[4.0, 1.0, -2.0, 1.0, 2.0, 0.5, -2.0, 0.5, -3.0]);
         let (vals, vecs) = symmetric_eigen3(&a);
         for k in 0..3 {

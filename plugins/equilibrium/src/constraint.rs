@@ -38,10 +38,24 @@ use crate::outputs::{AllowableStress, analyse};
 use bevy_ecs::prelude::*;
 use nervi_core::mesh::DVec3;
 use nervi_core::prelude::*;
-use nervi_core::solver::{Block, TopologyCache};
+use nervi_core::solver::{Block, BlockKey, BlockValues, TopologyCache};
 use std::cell::RefCell;
 
 pub const FORCE_DENSITIES: &str = "force_densities";
+
+/// The solver's force densities (kN/m, + compression), one per edge, mirrored from the block
+/// after every step; read them with the sign clip of [`effective_force_densities`].
+#[derive(Component, Debug, Clone, PartialEq, Default)]
+pub struct ForceDensities(pub Vec<f64>);
+
+impl BlockValues for ForceDensities {
+    fn from_block(values: &[f64], _dim: usize) -> Self {
+        Self(values.to_vec())
+    }
+}
+
+/// The force-density block and its component.
+pub const FORCE_DENSITIES_BLOCK: BlockKey<ForceDensities> = BlockKey::new(FORCE_DENSITIES);
 
 /// Which signs the force densities may take.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -70,6 +84,14 @@ impl EquilibriumMode {
             Self::Any => None,
             Self::Compression => Some(1.0),
             Self::Tension => Some(-1.0),
+        }
+    }
+
+    /// Force densities with the sign this mode forbids clipped to 0 (what is reported).
+    pub fn clip(self, w: &[f64]) -> Vec<f64> {
+        match self.sign() {
+            Some(sign) => w.iter().map(|&w| sign * (sign * w).max(0.0)).collect(),
+            None => w.to_vec(),
         }
     }
 }
@@ -150,11 +172,7 @@ pub fn effective_force_densities(
     layout: &Layout,
     x: &[f64],
 ) -> Option<Vec<f64>> {
-    let w = &x[layout.block(FORCE_DENSITIES)?.range()];
-    Some(match mode.sign() {
-        Some(sign) => w.iter().map(|&w| sign * (sign * w).max(0.0)).collect(),
-        None => w.to_vec(),
-    })
+    Some(mode.clip(&x[layout.block(FORCE_DENSITIES)?.range()]))
 }
 
 /// Whether edge `e` has a free end (and so takes part in some equilibrium equation).
@@ -197,11 +215,103 @@ fn set(x: &mut [f64], b: &Block, i: usize, v: f64) {
     x[b.col(i, 0)] = v;
 }
 
+/// `[equilibrium]` in a scene file: the sign mode and the allowable stress.
+#[derive(Debug, Clone, Default, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+struct EquilibriumTable {
+    /// "any" (default), "compression" or "tension".
+    mode: Option<String>,
+    /// Member strength for the fully stressed volume, MPa (default 235, steel S235).
+    sigma_mpa: Option<f64>,
+    /// Safety factor dividing `sigma_mpa` (default 1.1).
+    safety_factor: Option<f64>,
+}
+
+impl EquilibriumTable {
+    fn parse(table: Option<&serde_json::Value>) -> Result<Self, String> {
+        match table {
+            None => Ok(Self::default()),
+            Some(t) => serde_json::from_value(t.clone()).map_err(|e| format!("[equilibrium] {e}")),
+        }
+    }
+
+    fn mode(&self) -> Result<EquilibriumMode, String> {
+        match &self.mode {
+            None => Ok(EquilibriumMode::Any),
+            Some(m) => EquilibriumMode::parse(m).ok_or_else(|| {
+                format!("[equilibrium] mode = \"{m}\": expected any, compression or tension")
+            }),
+        }
+    }
+
+    fn stress(&self) -> Result<AllowableStress, String> {
+        let mut stress = AllowableStress::default();
+        for (key, value, into) in [
+            ("sigma_mpa", self.sigma_mpa, &mut stress.sigma_mpa),
+            (
+                "safety_factor",
+                self.safety_factor,
+                &mut stress.safety_factor,
+            ),
+        ] {
+            if let Some(v) = value {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(format!(
+                        "[equilibrium] {key} = {v} must be a positive number"
+                    ));
+                }
+                *into = v;
+            }
+        }
+        Ok(stress)
+    }
+}
+
 impl Constraint for Equilibrium {
     const NAME: &'static str = "equilibrium";
+    const DESCRIPTION: &'static str = "nodal equilibrium of the truss under vertical loads; \
+         force densities as unknowns (w > 0 compression)";
+    const SCENE_KEYS: &'static [&'static str] = &["mode", "sigma_mpa", "safety_factor"];
+    const METRICS: &'static [&'static str] = &[
+        "equilibrium_mean_pct",
+        "equilibrium_max_pct",
+        "equilibrium_initial_fit_pct",
+        "mean_vertex_load_kN",
+        "total_load_kN",
+        "max_compression_kN",
+        "max_tension_kN",
+        "volume_m3",
+    ];
 
     fn weight(&self) -> f64 {
         self.weight
+    }
+
+    fn set_weight(&mut self, weight: f64) {
+        self.weight = weight;
+    }
+
+    fn from_scene(weight: f64, table: Option<&serde_json::Value>) -> Result<Self, String> {
+        let t = EquilibriumTable::parse(table)?;
+        t.stress()?;
+        Ok(Self::new(weight, t.mode()?))
+    }
+
+    fn spawn_extras(
+        table: Option<&serde_json::Value>,
+        entity: &mut EntityWorldMut,
+    ) -> Result<(), String> {
+        entity.insert(EquilibriumTable::parse(table)?.stress()?);
+        Ok(())
+    }
+
+    fn scene_table(&self) -> Option<serde_json::Value> {
+        let mode = match self.mode {
+            EquilibriumMode::Any => "any",
+            EquilibriumMode::Compression => "compression",
+            EquilibriumMode::Tension => "tension",
+        };
+        Some(serde_json::json!({ "mode": mode }))
     }
 
     fn variables(&self, design: &DesignRef, layout: &mut LayoutBuilder) {

@@ -15,17 +15,18 @@ pub mod outputs;
 pub mod validate;
 
 pub use constraint::{
-    Equilibrium, EquilibriumMode, EquilibriumScales, FORCE_DENSITIES, effective_force_densities,
+    Equilibrium, EquilibriumMode, EquilibriumScales, FORCE_DENSITIES, FORCE_DENSITIES_BLOCK,
+    ForceDensities, effective_force_densities,
 };
 pub use loads::LoadModel;
 pub use outputs::{
-    AllowableStress, EquilibriumOutputs, StressEstimate, analyse, force_densities, outputs,
-    refresh_outputs, update_equilibrium_outputs,
+    AllowableStress, EquilibriumOutputs, StressEstimate, StressTensors, analyse, force_densities,
+    outputs, refresh_outputs, update_equilibrium_outputs,
 };
 pub use validate::{EquilibriumError, check_inputs};
 
 use bevy_app::{App, Plugin, PostUpdate};
-use nervi_core::solver::NerviAppExt;
+use nervi_core::solver::{NerviAppExt, NerviBlockExt};
 
 /// Registers [`Equilibrium`] and the `PostUpdate` system that refreshes its outputs.
 pub struct NerviEquilibriumPlugin;
@@ -33,6 +34,7 @@ pub struct NerviEquilibriumPlugin;
 impl Plugin for NerviEquilibriumPlugin {
     fn build(&self, app: &mut App) {
         app.add_constraint::<Equilibrium>()
+            .add_block_mirror(FORCE_DENSITIES_BLOCK)
             .add_systems(PostUpdate, update_equilibrium_outputs);
     }
 }

@@ -2,18 +2,18 @@
 //! (kN, + compression), support reactions, per-vertex residuals, the projected stress tensor
 //! estimate (thesis eq. 4.4) and the fully stressed volume Σ|fₑ|lₑ/σ.
 //!
-//! The solver writes only positions, metrics and stats into a design; the force densities live
-//! in its state ([`SolverStates`], block `force_densities`). [`outputs`] reads them from there,
-//! [`refresh_outputs`] stores the result as an [`EquilibriumOutputs`] component (the CLI calls
-//! it after a headless solve) and [`update_equilibrium_outputs`] does so every frame.
+//! The solver mirrors the force densities into the design's [`ForceDensities`] after every
+//! step. [`outputs`] reads them from there, [`refresh_outputs`] stores the result as an
+//! [`EquilibriumOutputs`] component and a [`StressTensors`] component (the CLI calls it after a
+//! headless solve), and [`update_equilibrium_outputs`] does so in `PostUpdate` for the designs
+//! whose positions or force densities changed.
 
-use crate::constraint::{Equilibrium, EquilibriumMode, effective_force_densities};
+use crate::constraint::{Equilibrium, EquilibriumMode, ForceDensities};
 use crate::loads::{LoadModel, is_free};
 use bevy_ecs::prelude::*;
 use glam::DVec2;
 use nervi_core::mesh::{DVec3, PolyMesh};
 use nervi_core::prelude::*;
-use nervi_core::solver::SolverStates;
 
 /// Allowable member stress σ = `sigma_mpa` / `safety_factor` of the fully stressed volume.
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
@@ -217,6 +217,8 @@ pub fn analyse(
         .map(|v| 100.0 * residuals[v].length() / unit)
         .collect();
     let sigma = sigma.kn_per_m2();
+    let (equilibrium_max_pct, equilibrium_mean_pct) =
+        nervi_core::mesh::max_and_mean(pct.iter().copied()).unwrap_or((0.0, 0.0));
     EquilibriumOutputs {
         force_densities: w.to_vec(),
         volume_m3: axial
@@ -240,24 +242,25 @@ pub fn analyse(
         free,
         free_vertices,
         mean_vertex_load_kn: mean_load,
-        equilibrium_mean_pct: if pct.is_empty() {
-            0.0
-        } else {
-            pct.iter().sum::<f64>() / pct.len() as f64
-        },
-        equilibrium_max_pct: pct.iter().copied().fold(0.0, f64::max),
+        equilibrium_mean_pct,
+        equilibrium_max_pct,
     }
 }
 
-/// The force densities of `entity` in its solver state (see
-/// [`effective_force_densities`]; `None` before its first step or without the constraint).
+/// The force densities of `entity` after its last step, clipped to the sign its mode allows
+/// (see [`crate::effective_force_densities`]); `None` before its first step.
 pub fn force_densities(world: &World, entity: Entity) -> Option<Vec<f64>> {
-    let gp = world.get_resource::<SolverStates>()?.0.get(&entity)?;
+    let w = &world.get::<ForceDensities>(entity)?.0;
     let mode = world
         .get::<Equilibrium>(entity)
         .map_or(EquilibriumMode::Any, |e| e.mode);
-    effective_force_densities(mode, gp.layout()?, gp.unknowns())
+    Some(mode.clip(w))
 }
+
+/// The projected stress tensor estimate per vertex (thesis eq. 4.4), refreshed with the
+/// outputs: what the alignment plugin and the viewer's crosses read.
+#[derive(Component, Debug, Clone, PartialEq, Default)]
+pub struct StressTensors(pub Vec<StressEstimate>);
 
 /// [`analyse`] of `entity`'s current positions and solver force densities.
 pub fn outputs(world: &World, entity: Entity) -> Option<EquilibriumOutputs> {
@@ -275,20 +278,27 @@ pub fn outputs(world: &World, entity: Entity) -> Option<EquilibriumOutputs> {
 pub fn refresh_outputs(world: &mut World, entity: Entity) -> bool {
     match outputs(world, entity) {
         Some(o) => {
-            world.entity_mut(entity).insert(o);
+            let stress = StressTensors(o.stress.clone());
+            world.entity_mut(entity).insert((o, stress));
             true
         }
         None => false,
     }
 }
 
-/// `PostUpdate` system: refreshes [`EquilibriumOutputs`] of every design with [`Equilibrium`]
-/// (O(edges) each, small next to a solver step).
-pub fn update_equilibrium_outputs(world: &mut World) {
-    let designs: Vec<Entity> = world
-        .query_filtered::<Entity, With<Equilibrium>>()
-        .iter(world)
-        .collect();
+/// Designs whose equilibrium outputs are out of date.
+type StaleOutputs = (
+    With<Equilibrium>,
+    Or<(Changed<Positions>, Changed<ForceDensities>)>,
+);
+
+/// `PostUpdate` system: refreshes [`EquilibriumOutputs`] and [`StressTensors`] of every design
+/// with [`Equilibrium`] whose positions or force densities changed since it last ran.
+pub fn update_equilibrium_outputs(
+    world: &mut World,
+    changed: &mut QueryState<Entity, StaleOutputs>,
+) {
+    let designs: Vec<Entity> = changed.iter(world).collect();
     for e in designs {
         refresh_outputs(world, e);
     }

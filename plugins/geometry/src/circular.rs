@@ -98,21 +98,27 @@ pub fn circularity_error_pct(mesh: &PolyMesh, p: &[DVec3], f: usize) -> Option<f
 
 /// Max and mean circularity error (%) over the non-triangular, non-degenerate faces.
 pub fn circularity_stats(mesh: &PolyMesh, p: &[DVec3]) -> Option<(f64, f64)> {
-    let errs: Vec<f64> = (0..mesh.n_faces())
-        .filter_map(|f| circularity_error_pct(mesh, p, f))
-        .collect();
-    if errs.is_empty() {
-        return None;
-    }
-    let max = errs.iter().copied().fold(0.0, f64::max);
-    Some((max, errs.iter().sum::<f64>() / errs.len() as f64))
+    nervi_core::mesh::max_and_mean(
+        (0..mesh.n_faces()).filter_map(|f| circularity_error_pct(mesh, p, f)),
+    )
 }
 
 impl Constraint for Circularity {
     const NAME: &'static str = "circular";
+    const DESCRIPTION: &'static str =
+        "circular faces: every face on a circle, so the mesh has a vertex offset";
+    const METRICS: &'static [&'static str] = &[
+        "circular_max_pct",
+        "circular_mean_pct",
+        "circular_offset_max_deg",
+    ];
 
     fn weight(&self) -> f64 {
         self.weight
+    }
+
+    fn set_weight(&mut self, weight: f64) {
+        self.weight = weight;
     }
 
     fn variables(&self, design: &DesignRef, layout: &mut LayoutBuilder) {

@@ -158,9 +158,17 @@ fn is_free(design: &DesignRef, v: usize) -> bool {
 
 impl Constraint for Closeness {
     const NAME: &'static str = "closeness";
+    const DESCRIPTION: &'static str =
+        "closeness to the reference surface: distance to the tangent plane at the closest point";
+    const DEFAULT_WEIGHT: f64 = 0.01;
+    const METRICS: &'static [&'static str] = &["closeness_max_mm", "closeness_mean_mm"];
 
     fn weight(&self) -> f64 {
         self.weight
+    }
+
+    fn set_weight(&mut self, weight: f64) {
+        self.weight = weight;
     }
 
     fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows) {
@@ -193,11 +201,9 @@ impl Constraint for Closeness {
             .filter(|&v| is_free(design, v))
             .map(|v| bvh.closest_point(x.position(v)).distance)
             .collect();
-        if d.is_empty() {
+        let Some((max, mean)) = nervi_core::mesh::max_and_mean(d) else {
             return;
-        }
-        let max = d.iter().copied().fold(0.0, f64::max);
-        let mean = d.iter().sum::<f64>() / d.len() as f64;
+        };
         out.push(
             Self::NAME,
             "closeness_max_mm",

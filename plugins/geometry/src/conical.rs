@@ -118,12 +118,7 @@ pub fn axis_spread_deg(mesh: &PolyMesh, p: &[DVec3], v: usize) -> Option<f64> {
 
 /// Max and mean of a per-vertex measure over the regular vertices.
 fn stats(mesh: &PolyMesh, f: impl Fn(usize) -> Option<f64>) -> Option<(f64, f64)> {
-    let errs: Vec<f64> = (0..mesh.n_vertices()).filter_map(f).collect();
-    if errs.is_empty() {
-        return None;
-    }
-    let max = errs.iter().copied().fold(0.0, f64::max);
-    Some((max, errs.iter().sum::<f64>() / errs.len() as f64))
+    nervi_core::mesh::max_and_mean((0..mesh.n_vertices()).filter_map(f))
 }
 
 /// ω₁ − ω₂ + ω₃ − ω₄ at the regular vertex `v` (radians) and its gradient with respect to `v`
@@ -156,9 +151,20 @@ pub fn conical_stats(mesh: &PolyMesh, p: &[DVec3]) -> Option<(f64, f64)> {
 
 impl Constraint for Conical {
     const NAME: &'static str = "conical";
+    const DESCRIPTION: &'static str = "conical vertices: the faces around each vertex touch a cone (angle criterion), so the mesh has a face offset";
+    const METRICS: &'static [&'static str] = &[
+        "conical_max_deg",
+        "conical_mean_deg",
+        "conical_axis_max_deg",
+        "conical_offset_max_mm",
+    ];
 
     fn weight(&self) -> f64 {
         self.weight
+    }
+
+    fn set_weight(&mut self, weight: f64) {
+        self.weight = weight;
     }
 
     fn variables(&self, design: &DesignRef, layout: &mut LayoutBuilder) {

@@ -53,10 +53,17 @@ pub fn stencils(mesh: &PolyMesh) -> Vec<Stencil> {
 
 impl Constraint for Fairness {
     const NAME: &'static str = "fairness";
+    const DESCRIPTION: &'static str = "fair polylines: second differences along the mesh lines, or vertex minus neighbour mean; fades as constraints are met";
+    const DEFAULT_WEIGHT: f64 = 0.1;
+    const METRICS: &'static [&'static str] = &["fairness_rms_mm"];
     const REGULARIZER: bool = true;
 
     fn weight(&self) -> f64 {
         self.weight
+    }
+
+    fn set_weight(&mut self, weight: f64) {
+        self.weight = weight;
     }
 
     fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows) {

@@ -54,9 +54,17 @@ fn max_distance_mm(x: &Vars, targets: impl Iterator<Item = (usize, DVec3)>) -> O
 
 impl Constraint for FixedVertices {
     const NAME: &'static str = "fixed";
+    const DESCRIPTION: &'static str =
+        "fixed supports: held at their initial positions, eliminated from the unknowns";
+    const METRICS: &'static [&'static str] = &["fixed_max_mm"];
+    const HARD: bool = true;
 
     fn weight(&self) -> f64 {
         self.weight
+    }
+
+    fn set_weight(&mut self, weight: f64) {
+        self.weight = weight;
     }
 
     fn held(&self, design: &DesignRef, layout: &Layout, out: &mut Vec<(usize, f64)>) {
@@ -91,9 +99,15 @@ impl Constraint for FixedVertices {
 
 impl Constraint for HandleTargets {
     const NAME: &'static str = "handles";
+    const DESCRIPTION: &'static str = "handles: dragged vertices pulled to their targets";
+    const METRICS: &'static [&'static str] = &["handles_max_mm"];
 
     fn weight(&self) -> f64 {
         self.weight
+    }
+
+    fn set_weight(&mut self, weight: f64) {
+        self.weight = weight;
     }
 
     fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows) {
@@ -176,5 +190,36 @@ mod tests {
         // Neighbours of the centre were lifted by fairness, but less than the centre.
         let nb = p[centre + 1].z;
         assert!(nb > 0.2 && nb < 0.99, "{nb}");
+    }
+
+    #[test]
+    fn supports_changed_mid_solve_hold_the_vertices_where_they_are_then() {
+        // Drag vertex 10 up, then release the handle and fix it: inserting the new supports
+        // is all it takes (change detection), it stays at its dragged height, not the
+        // height the solver state was first built from.
+        let g = quad_grid(3, 3, 3.0, 3.0);
+        let mut s = Supports::free(16);
+        s.0[0] = Support::Fixed;
+        let (mut app, e) = app_with_design(g);
+        app.world_mut().entity_mut(e).insert((
+            s.clone(),
+            FixedVertices::default(),
+            Handles(vec![(10, DVec3::new(1.0, 2.0, 1.0))]),
+            HandleTargets::default(),
+            Fairness { weight: 0.1 },
+        ));
+        run(&mut app, e, 3);
+        let dragged = positions(&app, e)[10];
+        assert!(dragged.z > 0.5, "{dragged}");
+        s.0[10] = Support::Fixed;
+        app.world_mut()
+            .entity_mut(e)
+            .insert((s, Handles(Vec::new())));
+        run(&mut app, e, 5);
+        let p = positions(&app, e)[10];
+        assert_eq!(
+            p, dragged,
+            "the newly fixed vertex is held where it was fixed"
+        );
     }
 }

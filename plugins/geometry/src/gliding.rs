@@ -10,13 +10,12 @@
 //! Segments that are vertical (points in plan) are skipped: their neighbours end at the same
 //! plan point. The closest segment is found by brute force: boundaries are short.
 
-use crate::HARD_WEIGHT;
 use bevy_ecs::prelude::*;
 use glam::DVec2;
 use nervi_core::prelude::*;
 
 /// Holds every `Support::Gliding` vertex on the boundary polylines. Like the fixed supports,
-/// its effective weight is `HARD_WEIGHT × weight`.
+/// it is hard: the solver weights its rows `HARD_WEIGHT × weight`.
 #[derive(Component, Debug, Clone, PartialEq)]
 pub struct Gliding {
     pub weight: f64,
@@ -110,9 +109,17 @@ fn gliding(design: &DesignRef, v: usize) -> Option<bool> {
 
 impl Constraint for Gliding {
     const NAME: &'static str = "gliding";
+    const DESCRIPTION: &'static str =
+        "gliding supports slide along the boundary curves in plan (heights kept where asked); hard";
+    const METRICS: &'static [&'static str] = &["gliding_max_mm"];
+    const HARD: bool = true;
 
     fn weight(&self) -> f64 {
-        HARD_WEIGHT * self.weight
+        self.weight
+    }
+
+    fn set_weight(&mut self, weight: f64) {
+        self.weight = weight;
     }
 
     fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows) {

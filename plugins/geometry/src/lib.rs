@@ -20,15 +20,13 @@ pub use conical::Conical;
 pub use fairness::Fairness;
 pub use fixed::{FixedVertices, HandleTargets};
 pub use gliding::Gliding;
-pub use planarity::Planarity;
+pub use planarity::{FACE_NORMALS_BLOCK, FaceNormals, Planarity};
 
 use bevy_app::{App, Plugin};
-use nervi_core::solver::NerviAppExt;
+use nervi_core::solver::{NerviAppExt, NerviBlockExt};
 
-/// Weight factor of hard rows (gliding supports) relative to weight 1: they count 100² = 10⁴
-/// times as much in the least-squares step, so they hold to ~10⁻⁴ of an edge length per step.
-/// Fixed vertices need no factor: they are held and eliminated (see `fixed.rs`).
-pub const HARD_WEIGHT: f64 = 100.0;
+/// The factor on hard rows lives in the solver (see `Constraint::HARD`).
+pub use nervi_core::solver::HARD_WEIGHT;
 
 /// Registers every geometric constraint and energy. Closeness and fairness are energies: they
 /// are targets that never reach zero, so they do not take part in the convergence test.
@@ -43,7 +41,8 @@ impl Plugin for NerviGeometryPlugin {
             .add_constraint::<Circularity>()
             .add_constraint::<Conical>()
             .add_energy::<Closeness>()
-            .add_energy::<Fairness>();
+            .add_energy::<Fairness>()
+            .add_block_mirror(FACE_NORMALS_BLOCK);
     }
 }
 

@@ -10,6 +10,21 @@ use nervi_core::solver::{Block, RowSink, cols3, entries};
 /// Name of the shared block of per-face unit normals.
 pub const FACE_NORMALS: &str = "face_normals";
 
+/// The solver's unit face normals (of planarity, circular or conical), mirrored from the block
+/// after every step.
+#[derive(Component, Debug, Clone, PartialEq, Default)]
+pub struct FaceNormals(pub Vec<DVec3>);
+
+impl nervi_core::solver::BlockValues for FaceNormals {
+    fn from_block(values: &[f64], _dim: usize) -> Self {
+        Self(values.chunks_exact(3).map(DVec3::from_slice).collect())
+    }
+}
+
+/// The face-normal block and its component.
+pub const FACE_NORMALS_BLOCK: nervi_core::solver::BlockKey<FaceNormals> =
+    nervi_core::solver::BlockKey::new(FACE_NORMALS);
+
 #[derive(Component, Debug, Clone, PartialEq)]
 pub struct Planarity {
     pub weight: f64,
@@ -59,15 +74,11 @@ pub fn planarity_error_pct(mesh: &PolyMesh, p: &[DVec3], f: usize) -> f64 {
 
 /// Max and mean planarity error (%) over the non-triangular faces.
 pub fn planarity_stats(mesh: &PolyMesh, p: &[DVec3]) -> Option<(f64, f64)> {
-    let errs: Vec<f64> = (0..mesh.n_faces())
-        .filter(|&f| mesh.face_degree(f) > 3)
-        .map(|f| planarity_error_pct(mesh, p, f))
-        .collect();
-    if errs.is_empty() {
-        return None;
-    }
-    let max = errs.iter().copied().fold(0.0, f64::max);
-    Some((max, errs.iter().sum::<f64>() / errs.len() as f64))
+    nervi_core::mesh::max_and_mean(
+        (0..mesh.n_faces())
+            .filter(|&f| mesh.face_degree(f) > 3)
+            .map(|f| planarity_error_pct(mesh, p, f)),
+    )
 }
 
 /// Declares the shared face-normal block (also used by other constraints).
@@ -107,9 +118,16 @@ pub fn push_face_plane_rows(
 
 impl Constraint for Planarity {
     const NAME: &'static str = "planarity";
+    const DESCRIPTION: &'static str =
+        "planar faces: a unit normal per face orthogonal to its edges";
+    const METRICS: &'static [&'static str] = &["planarity_max_pct", "planarity_mean_pct"];
 
     fn weight(&self) -> f64 {
         self.weight
+    }
+
+    fn set_weight(&mut self, weight: f64) {
+        self.weight = weight;
     }
 
     fn variables(&self, design: &DesignRef, layout: &mut LayoutBuilder) {

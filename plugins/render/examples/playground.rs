@@ -9,7 +9,7 @@ use bevy_app::App;
 use nervi_core::mesh::obj::read_obj;
 use nervi_core::prelude::*;
 use nervi_geometry::{Closeness, Fairness, FixedVertices, Planarity};
-use nervi_render::{LoadedDesign, TermControl, TermControls, ViewerConfig};
+use nervi_render::{LoadedDesign, ViewerConfig};
 use std::path::PathBuf;
 
 fn main() -> Result<(), String> {
@@ -57,9 +57,6 @@ fn main() -> Result<(), String> {
         label: mesh.clone(),
     };
     let config = ViewerConfig {
-        controls: TermControls::default().with(TermControl::new::<nervi_equilibrium::Equilibrium>(
-            |c| &mut c.weight,
-        )),
         screenshot: value("--screenshot").map(|p| {
             let frames = value("--frames").and_then(|f| f.parse().ok()).unwrap_or(30);
             (PathBuf::from(p), frames)

@@ -1,12 +1,10 @@
 //! The user-editable part of a design (positions, supports, handles, loads, term weights,
 //! solver settings): captured from and applied to the solver's world, and the unit of undo.
 
-use bevy::ecs::component::Mutable;
-use bevy::prelude::{Entity, Resource, World};
+use bevy::prelude::{Entity, World};
 use nervi_core::prelude::*;
-use nervi_core::solver::{DesignSettings, SolverStates, TermKind, TermRegistry};
+use nervi_core::solver::{DesignSettings, TermKind, TermRegistry};
 use nervi_geometry::{FixedVertices, Gliding, HandleTargets};
-use std::sync::Arc;
 
 /// One constraint or energy on the design as the panel shows it.
 #[derive(Debug, Clone, PartialEq)]
@@ -16,8 +14,8 @@ pub struct TermSetting {
     /// The weight the user set (kept while the term is switched off).
     pub weight: f64,
     pub enabled: bool,
-    /// Whether a [`TermControl`] can change its weight (else it is shown read-only).
-    pub editable: bool,
+    /// The registry's one-line description (the panel's tooltip).
+    pub description: &'static str,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -65,76 +63,9 @@ impl Dirty {
     }
 }
 
-type ReadWeight = dyn Fn(&World, Entity) -> Option<f64> + Send + Sync;
-type WriteWeight = dyn Fn(&mut World, Entity, f64) + Send + Sync;
-
-/// Read/write access to the weight of one constraint type. The solver's term registry only
-/// exposes effective weights (fixed vertices include their hard factor), so the viewer needs
-/// the component's own field.
-#[derive(Clone)]
-pub struct TermControl {
-    pub name: &'static str,
-    read: Arc<ReadWeight>,
-    write: Arc<WriteWeight>,
-}
-
-impl TermControl {
-    pub fn new<T: Constraint<Mutability = Mutable> + Clone>(
-        weight: fn(&mut T) -> &mut f64,
-    ) -> Self {
-        Self {
-            name: T::NAME,
-            read: Arc::new(move |world, e| world.get::<T>(e).cloned().map(|mut c| *weight(&mut c))),
-            write: Arc::new(move |world, e, w| {
-                if let Some(mut c) = world.get_mut::<T>(e) {
-                    *weight(&mut c) = w;
-                }
-            }),
-        }
-    }
-}
-
-/// Every constraint type whose weight the panel can edit.
-#[derive(Resource, Clone)]
-pub struct TermControls(pub Vec<TermControl>);
-
-impl Default for TermControls {
-    /// The geometric constraints of `nervi_geometry`.
-    fn default() -> Self {
-        use nervi_geometry::*;
-        Self(vec![
-            TermControl::new::<Planarity>(|c| &mut c.weight),
-            TermControl::new::<Fairness>(|c| &mut c.weight),
-            TermControl::new::<Closeness>(|c| &mut c.weight),
-            TermControl::new::<FixedVertices>(|c| &mut c.weight),
-            TermControl::new::<Gliding>(|c| &mut c.weight),
-            TermControl::new::<HandleTargets>(|c| &mut c.weight),
-            TermControl::new::<Circularity>(|c| &mut c.weight),
-            TermControl::new::<Conical>(|c| &mut c.weight),
-        ])
-    }
-}
-
-impl TermControls {
-    pub fn with(mut self, control: TermControl) -> Self {
-        self.0.retain(|c| c.name != control.name);
-        self.0.push(control);
-        self
-    }
-
-    fn get(&self, name: &str) -> Option<&TermControl> {
-        self.0.iter().find(|c| c.name == name)
-    }
-}
-
 /// The terms present on `entity`, in registry order; settings of `previous` (switched-off
 /// state, weights) are kept for terms that were already there.
-pub fn capture_terms(
-    world: &World,
-    entity: Entity,
-    controls: &TermControls,
-    previous: &[TermSetting],
-) -> Vec<TermSetting> {
+pub fn capture_terms(world: &World, entity: Entity, previous: &[TermSetting]) -> Vec<TermSetting> {
     let (Some(registry), Ok(e)) = (
         world.get_resource::<TermRegistry>(),
         world.get_entity(entity),
@@ -149,23 +80,19 @@ pub fn capture_terms(
             if let Some(old) = previous.iter().find(|t| t.name == entry.name) {
                 return Some(old.clone());
             }
-            let control = controls.get(entry.name);
-            let weight = control
-                .and_then(|c| (c.read)(world, entity))
-                .unwrap_or_else(|| term.weight());
             Some(TermSetting {
                 name: entry.name,
                 kind: entry.kind,
-                weight,
+                weight: term.weight(),
                 enabled: true,
-                editable: control.is_some(),
+                description: entry.description,
             })
         })
         .collect()
 }
 
 /// Reads the editable state of a design; `None` if `entity` is not a design.
-pub fn capture(world: &World, entity: Entity, controls: &TermControls) -> Option<EditableState> {
+pub fn capture(world: &World, entity: Entity) -> Option<EditableState> {
     let e = world.get_entity(entity).ok()?;
     let positions = e.get::<Positions>()?.0.clone();
     let n = positions.len();
@@ -176,7 +103,7 @@ pub fn capture(world: &World, entity: Entity, controls: &TermControls) -> Option
             .unwrap_or_else(|| Supports::free(n)),
         handles: e.get::<Handles>().cloned().unwrap_or_default(),
         loads: e.get::<Loads>().cloned().unwrap_or_default(),
-        terms: capture_terms(world, entity, controls, &[]),
+        terms: capture_terms(world, entity, &[]),
         settings: SolverSettings::of(world, entity),
         positions,
     })
@@ -189,7 +116,6 @@ pub fn apply(
     entity: Entity,
     state: &EditableState,
     dirty: Dirty,
-    controls: &TermControls,
 ) -> Vec<TermSetting> {
     let Ok(mut e) = world.get_entity_mut(entity) else {
         return state.terms.clone();
@@ -232,18 +158,14 @@ pub fn apply(
     if dirty.settings {
         e.insert(DesignSettings(state.settings.clone()));
     }
-    if dirty.supports {
-        // Fixed and gliding supports hold the shape the solver state was built from: restart
-        // it so a vertex fixed now stays where it is now.
-        if let Some(mut states) = world.get_resource_mut::<SolverStates>() {
-            states.0.remove(&entity);
-        }
-    }
-    let terms = capture_terms(world, entity, controls, &state.terms);
-    if dirty.terms || dirty.supports || dirty.handles {
+    let terms = capture_terms(world, entity, &state.terms);
+    if (dirty.terms || dirty.supports || dirty.handles)
+        && let Some(registry) = world.get_resource::<TermRegistry>().cloned()
+        && let Ok(mut e) = world.get_entity_mut(entity)
+    {
         for t in &terms {
-            if let Some(c) = controls.get(t.name) {
-                (c.write)(world, entity, if t.enabled { t.weight } else { 0.0 });
+            if let Some(entry) = registry.entry(t.name) {
+                entry.set_weight(&mut e, if t.enabled { t.weight } else { 0.0 });
             }
         }
     }
@@ -288,8 +210,7 @@ mod tests {
     #[test]
     fn capture_then_apply_round_trips_and_adds_support_constraints() {
         let (mut world, e) = world_with_design();
-        let controls = TermControls::default();
-        let mut state = capture(&world, e, &controls).unwrap();
+        let mut state = capture(&world, e).unwrap();
         assert_eq!(state.terms.len(), 1);
         assert_eq!(state.terms[0].weight, 2.0);
         state.supports.0[0] = Support::Fixed;
@@ -301,7 +222,7 @@ mod tests {
             terms: true,
             ..Dirty::default()
         };
-        let terms = apply(&mut world, e, &state, dirty, &controls);
+        let terms = apply(&mut world, e, &state, dirty);
         let names: Vec<_> = terms.iter().map(|t| t.name).collect();
         assert!(
             names.contains(&"fixed") && names.contains(&"handles"),
@@ -322,11 +243,10 @@ mod tests {
     #[test]
     fn apply_ignores_out_of_range_edits() {
         let (mut world, e) = world_with_design();
-        let controls = TermControls::default();
-        let mut state = capture(&world, e, &controls).unwrap();
+        let mut state = capture(&world, e).unwrap();
         state.positions.pop();
         state.handles.0.push((999, DVec3::ZERO));
-        apply(&mut world, e, &state, Dirty::ALL, &controls);
+        apply(&mut world, e, &state, Dirty::ALL);
         assert_eq!(world.get::<Positions>(e).unwrap().0.len(), 16);
         assert!(world.get::<Handles>(e).unwrap().0.is_empty());
     }

@@ -19,7 +19,6 @@ pub mod solver_host;
 pub mod undo;
 pub mod viewport;
 
-pub use design_state::{TermControl, TermControls};
 pub use overlays::{Cross, CrossField, CrossFieldSource, CrossFieldSources};
 pub use solver_host::LoadedDesign;
 
@@ -39,7 +38,6 @@ pub type LoadFn = dyn Fn(&Path) -> Result<LoadedDesign, String> + Send + Sync;
 /// How to run the viewer.
 pub struct ViewerConfig {
     pub loader: Option<DesignLoader>,
-    pub controls: TermControls,
     pub cross_fields: CrossFieldSources,
     /// Write a screenshot after this many frames and exit.
     pub screenshot: Option<(PathBuf, u32)>,
@@ -52,7 +50,6 @@ impl Default for ViewerConfig {
     fn default() -> Self {
         Self {
             loader: None,
-            controls: TermControls::default(),
             cross_fields: CrossFieldSources::default(),
             screenshot: None,
             play: false,
@@ -74,7 +71,6 @@ impl Plugin for NerviRenderPlugin {
             .init_resource::<viewport::PanelWidth>()
             .init_resource::<overlays::Hover>()
             .init_resource::<overlays::CrossFieldSources>()
-            .init_resource::<TermControls>()
             .init_resource::<interaction::Tool>()
             .init_resource::<interaction::Drag>()
             .init_resource::<panel::PanelState>()
@@ -102,8 +98,7 @@ impl Plugin for NerviRenderPlugin {
 /// is written).
 pub fn run_viewer(design: LoadedDesign, config: ViewerConfig) -> Result<(), String> {
     let title = format!("Nervi — {}", design.label);
-    let (host, mut edits, snapshot) =
-        solver_host::host_design(design, &config.controls, &config.cross_fields)?;
+    let (host, mut edits, snapshot) = solver_host::host_design(design, &config.cross_fields)?;
     edits.dirty = Default::default();
     let mut host = host;
     host.running = config.play;
@@ -128,7 +123,6 @@ pub fn run_viewer(design: LoadedDesign, config: ViewerConfig) -> Result<(), Stri
     )
     .add_plugins(EguiPlugin::default())
     .add_plugins(NerviRenderPlugin)
-    .insert_resource(config.controls)
     .insert_resource(config.cross_fields)
     .insert_resource(host)
     .insert_resource(edits)

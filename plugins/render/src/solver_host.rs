@@ -7,13 +7,13 @@
 //! Edits made while a step is out are kept in [`Edits`] and applied when the world is home, so
 //! the UI never waits for the solver.
 
-use crate::design_state::{self, Dirty, EditableState, TermControls, TermSetting};
+use crate::design_state::{self, Dirty, EditableState, TermSetting};
 use crate::overlays::{CrossField, CrossFieldSources};
 use crate::undo::UndoStack;
 use bevy::prelude::*;
 use bevy::tasks::{AsyncComputeTaskPool, Task, futures::check_ready};
 use nervi_core::prelude::*;
-use nervi_core::solver::SolverStates;
+use nervi_core::solver::{Design, LastSteps, SolverStates};
 use nervi_geometry::Closeness;
 use std::sync::Arc;
 
@@ -41,9 +41,6 @@ pub struct Snapshot {
     pub crosses: Vec<CrossField>,
 }
 
-/// Name of the solver block the force colouring reads (owned by `nervi_equilibrium`).
-pub const FORCE_DENSITIES: &str = "force_densities";
-
 impl Snapshot {
     fn read(
         world: &World,
@@ -54,11 +51,8 @@ impl Snapshot {
     ) -> Option<Self> {
         let e = world.get_entity(entity).ok()?;
         let mesh = e.get::<PolyMesh>()?.clone();
-        let force_densities = e
-            .get::<Unknowns>()
-            .and_then(|u| u.block(FORCE_DENSITIES))
-            .filter(|w| w.len() == mesh.n_edges())
-            .map(<[f64]>::to_vec);
+        let force_densities =
+            nervi_equilibrium::force_densities(world, entity).filter(|w| w.len() == mesh.n_edges());
         Some(Self {
             revision,
             label: label.to_string(),
@@ -177,7 +171,6 @@ impl SolverHost {
 /// Prepares a loaded design and builds the resources that hold it.
 pub fn host_design(
     mut design: LoadedDesign,
-    controls: &TermControls,
     sources: &CrossFieldSources,
 ) -> Result<(SolverHost, Edits, Snapshot), String> {
     let (world, e) = (&mut design.world, design.entity);
@@ -194,7 +187,7 @@ pub fn host_design(
         };
         ent.insert(Reference(data));
     }
-    let state = design_state::capture(world, e, controls)
+    let state = design_state::capture(world, e)
         .ok_or_else(|| format!("{}: the scene has no design to view", design.label))?;
     let snapshot = Snapshot::read(world, e, &design.label, 1, sources)
         .ok_or_else(|| format!("{}: the design has no mesh", design.label))?;
@@ -216,10 +209,9 @@ pub fn host_design(
 pub fn replace_design(
     commands: &mut Commands,
     design: LoadedDesign,
-    controls: &TermControls,
     sources: &CrossFieldSources,
 ) -> Result<(), String> {
-    let (host, edits, snapshot) = host_design(design, controls, sources)?;
+    let (host, edits, snapshot) = host_design(design, sources)?;
     commands.insert_resource(host);
     commands.insert_resource(edits);
     commands.insert_resource(snapshot);
@@ -245,7 +237,6 @@ pub(crate) fn drive_solver(
     mut host: ResMut<SolverHost>,
     mut edits: ResMut<Edits>,
     mut snapshot: ResMut<Snapshot>,
-    controls: Res<TermControls>,
     sources: Res<CrossFieldSources>,
 ) {
     let mut changed = false;
@@ -268,9 +259,14 @@ pub(crate) fn drive_solver(
     if host.world.is_some() && edits.dirty.any() {
         let dirty = std::mem::take(&mut edits.dirty);
         let state = edits.state.clone();
-        if let Some(terms) =
-            host.with_world(|w, e| design_state::apply(w, e, &state, dirty, &controls))
-        {
+        let applied = host.with_world(|w, e| {
+            let terms = design_state::apply(w, e, &state, dirty);
+            // The analysis (stress tensors…) follows edits made while paused too; a world
+            // without schedules fails its next step with the reason.
+            let _ = w.try_run_schedule(bevy::app::PostUpdate);
+            terms
+        });
+        if let Some(terms) = applied {
             edits.state.terms = terms;
         }
         changed = true;
@@ -305,27 +301,36 @@ pub(crate) fn drive_solver(
     }
 }
 
+/// Up to `steps` steps, as one frame of the solver world's app: its `Main` schedule runs
+/// [`nervi_core::solver::guided_projection_system`] (the same system a headless app runs) and
+/// the `PostUpdate` analysis (equilibrium outputs, stress tensors) the overlays read.
 fn step_batch(world: &mut World, entity: Entity, steps: usize) -> StepOutcome {
-    for _ in 0..steps {
-        match step_design(world, entity) {
-            Ok(r) if r.converged => {
-                return StepOutcome {
-                    converged: true,
-                    error: None,
-                };
-            }
-            Ok(_) => {}
-            Err(e) => {
-                return StepOutcome {
-                    converged: false,
-                    error: Some(e.to_string()),
-                };
-            }
-        }
-    }
-    StepOutcome {
+    let failed = |error: String| StepOutcome {
         converged: false,
-        error: None,
+        error: Some(error),
+    };
+    match world.get_mut::<Design>(entity) {
+        Some(mut d) => {
+            d.running = true;
+            d.steps_left = Some(steps);
+        }
+        None => return failed("the solver world lost its design".into()),
+    }
+    world.entity_mut(entity).remove::<LastSteps>();
+    if world.try_run_schedule(bevy::app::Main).is_err() {
+        return failed("the solver world has no schedule (build it from an App)".into());
+    }
+    if let Some(mut d) = world.get_mut::<Design>(entity) {
+        d.running = false;
+        d.steps_left = None;
+    }
+    match world.get::<LastSteps>(entity).and_then(|s| s.0.last()) {
+        Some(Ok(r)) => StepOutcome {
+            converged: r.converged,
+            error: None,
+        },
+        Some(Err(e)) => failed(e.to_string()),
+        None => failed("no solver system stepped the design".into()),
     }
 }
 

@@ -110,6 +110,18 @@ pub fn angle_between(a: DVec3, b: DVec3) -> f64 {
     a.cross(b).length().atan2(a.dot(b))
 }
 
+/// (max, mean) of per-element errors; `None` when there are none. The one statistic every
+/// "max and mean" metric reports.
+pub fn max_and_mean(errors: impl IntoIterator<Item = f64>) -> Option<(f64, f64)> {
+    let (mut max, mut sum, mut n) = (0.0f64, 0.0, 0usize);
+    for e in errors {
+        max = max.max(e);
+        sum += e;
+        n += 1;
+    }
+    (n > 0).then(|| (max, sum / n as f64))
+}
+
 /// Component-wise `(min, max)`; `(+∞, -∞)` for no points.
 pub fn bounding_box(p: &[DVec3]) -> (DVec3, DVec3) {
     p.iter()

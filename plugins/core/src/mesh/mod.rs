@@ -11,7 +11,7 @@ mod geometry;
 pub mod obj;
 pub mod primitives;
 
-pub use geometry::{angle_between, bounding_box};
+pub use geometry::{angle_between, bounding_box, max_and_mean};
 pub use glam::DVec3;
 pub use obj::{ObjError, format_obj, parse_obj, read_obj, write_obj};
 

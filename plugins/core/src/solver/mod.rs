@@ -12,6 +12,7 @@ pub mod factor;
 pub mod fd;
 pub(crate) mod held;
 pub mod layout;
+pub mod mirror;
 pub(crate) mod normal;
 pub(crate) mod ordering;
 pub mod projection;
@@ -23,14 +24,19 @@ pub use cache::TopologyCache;
 pub use damping::{MAX_EPSILON, SUFFICIENT_DECREASE};
 pub use factor::Ordering;
 pub use layout::{Block, Layout, LayoutBuilder, POSITIONS};
+pub use mirror::{BlockKey, BlockMirrors, BlockValues, NerviBlockExt};
 pub use projection::{GuidedProjection, SolveError, StepReport};
 pub use rows::{RowSink, Rows};
 pub use settings::{
-    Design, DesignSettings, HISTORY_CAPACITY, SolverSettings, SolverStats, StepRecord, StepTimings,
-    TermResidual, Trial, Unknowns,
+    Design, DesignSettings, HISTORY_CAPACITY, LastSteps, SolverSettings, SolverStats, StepRecord,
+    StepTimings, TermResidual, Trial, Unknowns,
 };
-pub use term::{Constraint, DesignRef, DynTerm, NerviAppExt, TermKind, TermRegistry, Vars, cols3};
+pub use term::{
+    Constraint, DesignRef, DynTerm, HARD_WEIGHT, NerviAppExt, TermEntry, TermKind, TermRegistry,
+    Vars, cols3,
+};
 
+use crate::mesh::DVec3;
 use crate::schema::{Metrics, Positions};
 use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
@@ -40,47 +46,113 @@ use std::collections::HashMap;
 #[derive(Resource, Default)]
 pub struct SolverStates(pub HashMap<Entity, GuidedProjection>);
 
-/// Takes one guided-projection step on `entity` and writes positions, [`Metrics`],
-/// [`SolverStats`] and [`Unknowns`] into it. On error nothing but `SolverStats::last_error` is changed.
+/// Takes one guided-projection step on `entity` and writes positions (in place), [`Metrics`],
+/// [`SolverStats`] (its history bounded by [`HISTORY_CAPACITY`]) and [`Unknowns`] into it,
+/// then the typed block components ([`BlockMirrors`]). On error nothing but
+/// `SolverStats::last_error` is changed.
 pub fn step_design(world: &mut World, entity: Entity) -> Result<StepReport, SolveError> {
     world.init_resource::<SolverStates>();
     world.init_resource::<TermRegistry>();
     world.init_resource::<SolverSettings>();
+    world.init_resource::<BlockMirrors>();
     let settings = SolverSettings::of(world, entity);
     let result = world.resource_scope(|world, mut states: Mut<SolverStates>| {
         let registry = world.resource::<TermRegistry>();
         let gp = states.0.entry(entity).or_default();
         gp.step(world, entity, registry, &settings)
-            .map(|(report, positions, metrics)| {
-                let unknowns = Unknowns {
-                    layout: gp.layout().expect("a step builds the layout").clone(),
-                    values: gp.unknowns().to_vec(),
-                };
-                (report, positions, metrics, gp.stats().clone(), unknowns)
+            .map(|(report, positions, metrics, record)| {
+                let layout = gp.shared_layout().expect("a step builds the layout");
+                (
+                    report,
+                    positions,
+                    metrics,
+                    record,
+                    gp.stats().clone(),
+                    layout,
+                )
             })
     });
     // Edits made after this step carry a newer change tick than everything the step saw, so
     // the next step notices them (see `input_ticks` in `projection.rs`).
     world.increment_change_tick();
     match result {
-        Ok((report, positions, metrics, stats, unknowns)) => {
-            let mut e = world.entity_mut(entity);
-            e.insert((Positions(positions), metrics, stats, unknowns));
+        Ok((report, positions, metrics, record, stats, layout)) => {
+            write_back(world, entity, positions, metrics, record, stats, layout);
             world.increment_change_tick();
             Ok(report)
         }
         Err(err) => {
             if let Ok(mut e) = world.get_entity_mut(entity) {
-                let mut stats = e.get::<SolverStats>().cloned().unwrap_or_default();
-                stats.last_error = Some(err.to_string());
-                e.insert(stats);
+                match e.get_mut::<SolverStats>() {
+                    Some(mut s) => s.last_error = Some(err.to_string()),
+                    None => {
+                        e.insert(SolverStats {
+                            last_error: Some(err.to_string()),
+                            ..Default::default()
+                        });
+                    }
+                }
             }
             Err(err)
         }
     }
 }
 
-/// Headless solve: up to `max_iterations` steps, stopping early when converged. `progress` is
+/// Writes a step's results into the design, reusing the components' allocations.
+fn write_back(
+    world: &mut World,
+    entity: Entity,
+    positions: Vec<DVec3>,
+    metrics: Metrics,
+    record: StepRecord,
+    stats: SolverStats,
+    layout: std::sync::Arc<Layout>,
+) {
+    let values: Vec<f64> = {
+        let states = world.resource::<SolverStates>();
+        states.0[&entity].unknowns().to_vec()
+    };
+    let mirrors = world.resource::<BlockMirrors>().clone();
+    let mut e = world.entity_mut(entity);
+    match e.get_mut::<Positions>() {
+        Some(mut p) if p.0.len() == positions.len() => p.0.copy_from_slice(&positions),
+        _ => {
+            e.insert(Positions(positions));
+        }
+    }
+    e.insert(metrics);
+    // The history lives in the component: the solver state keeps none (no copy per step).
+    let mut history = e
+        .get_mut::<SolverStats>()
+        .map(|mut s| std::mem::take(&mut s.history))
+        .unwrap_or_default();
+    if stats.iterations <= 1 {
+        history.clear(); // a new layout: a new solve
+    }
+    if history.len() == HISTORY_CAPACITY {
+        history.pop_front();
+    }
+    history.push_back(record);
+    e.insert(SolverStats { history, ..stats });
+    match e.get_mut::<Unknowns>() {
+        Some(mut u) => {
+            u.layout = layout.clone();
+            u.values.clone_from(&values);
+        }
+        None => {
+            e.insert(Unknowns {
+                layout: layout.clone(),
+                values: values.clone(),
+            });
+        }
+    }
+    mirrors.write(&mut e, &layout, &values);
+}
+
+/// Headless solve: up to `max_iterations` steps, stopping early when converged. Each step is
+/// one run of the world's `Main` schedule with the design running for one step, so it goes
+/// through [`guided_projection_system`] and the `PostUpdate` analysis exactly as an app frame
+/// does (the world must come from an `App` with [`GuidedProjectionPlugin`]). `progress` is
 /// called after every step with its report and the metrics at the new point.
 pub fn solve(
     world: &mut World,
@@ -88,42 +160,87 @@ pub fn solve(
     max_iterations: usize,
     mut progress: impl FnMut(&StepReport, &Metrics),
 ) -> Result<SolverStats, SolveError> {
-    for _ in 0..max_iterations {
-        let report = step_design(world, entity)?;
-        let empty = Metrics::default();
-        progress(&report, world.get::<Metrics>(entity).unwrap_or(&empty));
-        if report.converged {
-            break;
+    let was_running = design_mut(world, entity)?.running;
+    let result = (|| {
+        for _ in 0..max_iterations {
+            let mut d = design_mut(world, entity)?;
+            d.running = true;
+            d.steps_left = Some(1);
+            world.entity_mut(entity).remove::<LastSteps>();
+            world.try_run_schedule(bevy_app::Main).map_err(|_| {
+                SolveError::Internal(
+                    "the world has no Main schedule: build it with App::new() and \
+                     NerviCorePlugin"
+                        .into(),
+                )
+            })?;
+            let report = world
+                .get::<LastSteps>(entity)
+                .and_then(|s| s.0.last().cloned())
+                .ok_or_else(|| {
+                    SolveError::Internal(
+                        "no guided-projection system stepped the design: add NerviCorePlugin"
+                            .into(),
+                    )
+                })??;
+            let empty = Metrics::default();
+            progress(&report, world.get::<Metrics>(entity).unwrap_or(&empty));
+            if report.converged {
+                break;
+            }
         }
+        Ok(())
+    })();
+    if let Ok(mut d) = design_mut(world, entity) {
+        d.running = was_running;
+        d.steps_left = None;
     }
+    result?;
     Ok(world
         .get::<SolverStats>(entity)
         .cloned()
         .unwrap_or_default())
 }
 
-/// The `Update` system: `steps_per_frame` steps on every running design. A failing design is
-/// paused with the error in its `SolverStats`.
+fn design_mut(world: &mut World, entity: Entity) -> Result<Mut<'_, Design>, SolveError> {
+    world
+        .get_mut::<Design>(entity)
+        .ok_or(SolveError::NotADesign(entity))
+}
+
+/// The `Update` system: up to `steps_per_frame` steps (and no more than
+/// [`Design::steps_left`]) on every running design, their results in [`LastSteps`]. A design
+/// that fails is paused, the error in its `SolverStats` and `LastSteps`; one that runs out of
+/// steps is paused too.
 pub fn guided_projection_system(world: &mut World) {
-    let running: Vec<Entity> = world
+    let running: Vec<(Entity, Option<usize>)> = world
         .query::<(Entity, &Design)>()
         .iter(world)
         .filter(|(_, d)| d.running)
-        .map(|(e, _)| e)
+        .map(|(e, d)| (e, d.steps_left))
         .collect();
-    for entity in running {
-        let steps = SolverSettings::of(world, entity).steps_per_frame;
-        for _ in 0..steps.max(1) {
-            match step_design(world, entity) {
-                Ok(r) if r.converged => break,
-                Ok(_) => {}
-                Err(_) => {
-                    if let Some(mut d) = world.get_mut::<Design>(entity) {
-                        d.running = false;
-                    }
-                    break;
-                }
+    for (entity, steps_left) in running {
+        let steps = SolverSettings::of(world, entity).steps_per_frame.max(1);
+        let steps = steps_left.map_or(steps, |left| steps.min(left));
+        let mut results = Vec::with_capacity(steps);
+        for _ in 0..steps {
+            let result = step_design(world, entity);
+            let go_on = matches!(&result, Ok(r) if !r.converged);
+            results.push(result);
+            if !go_on {
+                break;
             }
+        }
+        let failed = matches!(results.last(), Some(Err(_)));
+        if let Ok(mut e) = world.get_entity_mut(entity) {
+            if let Some(mut d) = e.get_mut::<Design>() {
+                if let Some(left) = d.steps_left.as_mut() {
+                    *left = left.saturating_sub(results.len());
+                    d.running &= *left > 0;
+                }
+                d.running &= !failed;
+            }
+            e.insert(LastSteps(results));
         }
     }
 }
@@ -134,7 +251,7 @@ pub fn spawn_design(world: &mut World, name: &str, data: crate::mesh::MeshData) 
         .spawn((
             Design {
                 name: name.to_string(),
-                running: false,
+                ..Default::default()
             },
             data.mesh,
             Positions(data.positions),
@@ -151,6 +268,7 @@ impl Plugin for GuidedProjectionPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<SolverSettings>()
             .init_resource::<SolverStates>()
+            .init_resource::<BlockMirrors>()
             .init_resource::<TermRegistry>()
             .add_systems(Update, guided_projection_system);
     }

@@ -11,9 +11,7 @@ use super::held::Elimination;
 use super::layout::{Layout, LayoutBuilder};
 use super::normal::{NormalPattern, RowPattern};
 use super::rows::Rows;
-use super::settings::{
-    HISTORY_CAPACITY, SolverSettings, SolverStats, StepRecord, StepTimings, TermResidual, Trial,
-};
+use super::settings::{SolverSettings, SolverStats, StepRecord, StepTimings, TermResidual, Trial};
 use super::term::{DesignRef, DynTerm, TermKind, TermRegistry, Vars};
 use crate::mesh::{DVec3, PolyMesh};
 use crate::schema::{Metrics, Positions};
@@ -32,6 +30,8 @@ pub enum SolveError {
     PositionCount { positions: usize, vertices: usize },
     #[error("the design's positions contain a non-finite coordinate at vertex {0}")]
     NonFinitePosition(usize),
+    #[error("{0}")]
+    BadInput(String),
     #[error("the design has no constraint or energy to solve")]
     NoTerms,
     #[error("constraint `{term}` produced a non-finite row (at row {row}); check its inputs")]
@@ -82,7 +82,10 @@ const MAX_INDEFINITE_RAISES: usize = 8;
 pub struct GuidedProjection {
     signature: Vec<usize>,
     topology: u64,
-    layout: Option<Layout>,
+    /// Change tick of the design's `Supports` when the layout was built: supports hold the
+    /// shape the state was built from, so changed supports rebuild it from the positions.
+    supports_tick: Option<Tick>,
+    layout: Option<std::sync::Arc<Layout>>,
     scales: Vec<f64>,
     x: Vec<f64>,
     x_trial: Vec<f64>,
@@ -257,6 +260,34 @@ fn input_ticks(world: &World, e: EntityRef) -> Vec<(ComponentId, Tick)> {
         .collect()
 }
 
+/// Supports and handles must name existing vertices: an index past the end would make a
+/// term write into another block's columns.
+fn check_inputs(e: EntityRef, n: usize) -> Result<(), SolveError> {
+    if let Some(s) = e.get::<crate::schema::Supports>()
+        && s.0.len() != n
+    {
+        return Err(SolveError::BadInput(format!(
+            "the design's supports list {} vertices but its mesh has {n}",
+            s.0.len()
+        )));
+    }
+    if let Some(h) = e.get::<crate::schema::Handles>() {
+        for (v, t) in &h.0 {
+            if *v >= n {
+                return Err(SolveError::BadInput(format!(
+                    "a handle is on vertex {v}, which does not exist (the mesh has {n})"
+                )));
+            }
+            if !t.is_finite() {
+                return Err(SolveError::BadInput(format!(
+                    "the handle on vertex {v} has a non-finite target {t}"
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// RMS of the constraint (not energy) rows, unweighted; `None` without constraint rows.
 fn constraint_rms(rows: &[Rows], terms: &[Term]) -> Option<f64> {
     let (mut sum, mut n) = (0.0, 0usize);
@@ -290,7 +321,12 @@ impl GuidedProjection {
     }
 
     pub fn layout(&self) -> Option<&Layout> {
-        self.layout.as_ref()
+        self.layout.as_deref()
+    }
+
+    /// The layout, shared (for the design's [`super::Unknowns`]).
+    pub fn shared_layout(&self) -> Option<std::sync::Arc<Layout>> {
+        self.layout.clone()
     }
 
     /// The current unknowns (physical units), including auxiliary blocks.
@@ -322,7 +358,7 @@ impl GuidedProjection {
         entity: Entity,
         registry: &TermRegistry,
         settings: &SolverSettings,
-    ) -> Result<(StepReport, Vec<DVec3>, Metrics), SolveError> {
+    ) -> Result<(StepReport, Vec<DVec3>, Metrics, StepRecord), SolveError> {
         let t_step = Instant::now();
         let e = world
             .get_entity(entity)
@@ -339,6 +375,7 @@ impl GuidedProjection {
         if let Some(v) = pos.0.iter().position(|p| !p.is_finite()) {
             return Err(SolveError::NonFinitePosition(v));
         }
+        check_inputs(e, mesh.n_vertices())?;
         // An edit restarts the energy schedule: the energies shape the next large steps again.
         let handles = e.get::<crate::schema::Handles>();
         let edited = self.layout.as_ref().is_some_and(|l| {
@@ -367,6 +404,7 @@ impl GuidedProjection {
                     });
                 }
                 let weight = match entry.kind {
+                    TermKind::Constraint if entry.hard => super::term::HARD_WEIGHT * weight,
                     TermKind::Constraint => weight,
                     TermKind::Energy => settings.delta * weight,
                 };
@@ -383,13 +421,19 @@ impl GuidedProjection {
         if terms.is_empty() {
             return Err(SolveError::NoTerms);
         }
+        let supports_tick = world
+            .component_id::<crate::schema::Supports>()
+            .and_then(|id| e.get_change_ticks_by_id(id))
+            .map(|t| t.changed);
         if self.layout.is_none()
             || signature != self.signature
             || mesh.topology_id() != self.topology
+            || supports_tick != self.supports_tick
         {
             self.rebuild(e, mesh, &pos.0, &terms);
             self.signature = signature;
             self.topology = mesh.topology_id();
+            self.supports_tick = supports_tick;
         }
         let layout = self.layout.as_ref().unwrap();
         // Positions may have been edited outside the solver (drags, resets): start from them.
@@ -611,11 +655,8 @@ impl GuidedProjection {
         s.refactored = refactored;
         s.cg_iterations = cg_iterations;
         s.step_size = step_size;
-        if s.history.len() == HISTORY_CAPACITY {
-            s.history.pop_front();
-        }
         let n_trials = trials.len();
-        s.history.push_back(StepRecord {
+        let record = StepRecord {
             iteration: s.iterations,
             merit_before,
             merit: end.merit,
@@ -623,7 +664,7 @@ impl GuidedProjection {
             trials,
             step_size,
             term_rms: end.residuals.iter().map(|r| r.rms).collect(),
-        });
+        };
         s.terms = end.residuals;
         s.last = StepTimings {
             rows_ms,
@@ -649,7 +690,7 @@ impl GuidedProjection {
             trials: n_trials,
             accepted: accepted_step,
         };
-        Ok((report, positions, metrics))
+        Ok((report, positions, metrics, record))
     }
 
     fn rebuild(&mut self, e: EntityRef, mesh: &PolyMesh, pos: &[DVec3], terms: &[Term]) {
@@ -678,7 +719,7 @@ impl GuidedProjection {
             t.term.initialize(&design, &layout, &mut self.x);
         }
         self.scales = layout.scales();
-        self.layout = Some(layout);
+        self.layout = Some(std::sync::Arc::new(layout));
         self.held_mask.clear();
         self.rows_valid = false;
         self.elimination = Elimination::default();

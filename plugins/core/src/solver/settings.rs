@@ -145,7 +145,7 @@ impl StepRecord {
 }
 
 /// Steps kept in [`SolverStats::history`]: a playground left running does not grow it.
-pub const HISTORY_CAPACITY: usize = 1000;
+pub const HISTORY_CAPACITY: usize = 500;
 
 /// Wall-clock milliseconds of the parts of one step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -196,8 +196,18 @@ pub struct SolverStats {
 /// blocks (face normals, force densities, …) as components see them, by block name.
 #[derive(Component, Debug, Clone, PartialEq)]
 pub struct Unknowns {
-    pub layout: super::layout::Layout,
+    /// Shared with the solver state (the layout changes only when it is rebuilt).
+    pub layout: std::sync::Arc<super::layout::Layout>,
     pub values: Vec<f64>,
+}
+
+fn forget_solver_state(
+    mut world: bevy_ecs::world::DeferredWorld,
+    ctx: bevy_ecs::lifecycle::HookContext,
+) {
+    if let Some(mut states) = world.get_resource_mut::<super::SolverStates>() {
+        states.0.remove(&ctx.entity);
+    }
 }
 
 impl Unknowns {
@@ -207,9 +217,19 @@ impl Unknowns {
     }
 }
 
-/// Marks an entity as a design the solver works on; `running` drives the interactive loop.
+/// Marks an entity as a design the solver works on; `running` makes the `Update` system
+/// ([`super::guided_projection_system`]) step it. Removing it (or despawning the entity) drops
+/// the design's solver state.
 #[derive(Component, Debug, Clone, PartialEq, Default)]
+#[component(on_remove = forget_solver_state)]
 pub struct Design {
     pub name: String,
     pub running: bool,
+    /// Steps the system may still take before it stops the design (`None`: no limit).
+    pub steps_left: Option<usize>,
 }
+
+/// What the `Update` system did to a design in its last run: one result per step taken
+/// (at most `steps_per_frame`; a batch ends early on convergence or an error).
+#[derive(Component, Debug, Clone, PartialEq, Default)]
+pub struct LastSteps(pub Vec<Result<super::StepReport, super::SolveError>>);

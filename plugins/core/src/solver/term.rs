@@ -6,6 +6,12 @@
 //! counted for convergence). Registration records a type-erased accessor in [`TermRegistry`]
 //! rather than adding one system per type: a single exclusive step then computes every term's
 //! rows in parallel and the same code serves the interactive `Update` step and headless solves.
+//!
+//! The registry is the single source of truth for everything user-facing: a term's unique
+//! name, one-line description, default weight, kind, scene-file table and metrics come from
+//! its `Constraint` impl, and scene files, `--constraints`/`--weights`, the playground's panel
+//! and `nervi constraints` read them from [`TermRegistry`]. A plugin author writes the struct,
+//! the impl and a test, registers it, and touches no other crate.
 
 use super::layout::{Block, Layout, LayoutBuilder};
 use super::rows::Rows;
@@ -90,13 +96,34 @@ pub fn cols3(block: &Block, i: usize) -> [usize; 3] {
     [c, c + 1, c + 2]
 }
 
+/// Weight factor of hard rows ([`Constraint::HARD`], e.g. gliding supports) relative to
+/// weight 1: they count 100² = 10⁴ times as much in the least-squares step, so they hold to
+/// ~10⁻⁴ of an edge length per step. Fixed vertices need no factor: they are held.
+pub const HARD_WEIGHT: f64 = 100.0;
+
 /// A constraint or energy (see module docs). Rows must be dimensionless (divide lengths by
 /// `design.length_scale`, loads by the mean vertex load, …) so that weight 1 means "as important
 /// as the others" at any scale. The number of rows and their columns should depend only on
 /// topology and layout; when they change, the solver redoes its symbolic analysis (slow).
-pub trait Constraint: Component {
-    /// Name used in scene files, metrics tables and error messages.
+pub trait Constraint: Component<Mutability = bevy_ecs::component::Mutable> + Default {
+    /// Name used in scene files, metrics tables and error messages; unique in a registry.
     const NAME: &'static str;
+
+    /// One line for listings (`nervi constraints`, the playground's tooltips).
+    const DESCRIPTION: &'static str;
+
+    /// The weight a scene or `--constraints` gives it when none is named.
+    const DEFAULT_WEIGHT: f64 = 1.0;
+
+    /// Keys of its scene-file table `[NAME]` (its settings beyond the weight), for listings.
+    const SCENE_KEYS: &'static [&'static str] = &[];
+
+    /// Keys of the metrics it reports.
+    const METRICS: &'static [&'static str] = &[];
+
+    /// A hard constraint (supports): the solver weights its rows by [`HARD_WEIGHT`] on top of
+    /// the weight, which stays the user's.
+    const HARD: bool = false;
 
     /// For energies: a regularizer (fairness) that keeps the early, large steps smooth and then
     /// fades so that it never trades away a constraint (see `EnergySchedule` in
@@ -105,6 +132,37 @@ pub trait Constraint: Component {
     const REGULARIZER: bool = false;
 
     fn weight(&self) -> f64;
+
+    fn set_weight(&mut self, weight: f64);
+
+    /// The component a scene (or `--constraints`) asks for: `weight` from `[constraints]` and,
+    /// if the scene has one, its table `[NAME]` as JSON. The default takes no table.
+    fn from_scene(weight: f64, table: Option<&serde_json::Value>) -> Result<Self, String> {
+        if let Some(t) = table.filter(|t| t.as_object().is_none_or(|o| !o.is_empty())) {
+            return Err(format!(
+                "[{}] takes no settings (got {t}); its weight goes in [constraints]",
+                Self::NAME
+            ));
+        }
+        let mut term = Self::default();
+        term.set_weight(weight);
+        Ok(term)
+    }
+
+    /// Further components the design needs with this term (e.g. the allowable stress of
+    /// equilibrium), from its scene table; inserted after the term.
+    fn spawn_extras(
+        _table: Option<&serde_json::Value>,
+        _entity: &mut EntityWorldMut,
+    ) -> Result<(), String> {
+        Ok(())
+    }
+
+    /// The scene table `[NAME]` describing this component (inverse of [`Self::from_scene`]),
+    /// for writing scenes; `None` when it has no settings.
+    fn scene_table(&self) -> Option<serde_json::Value> {
+        None
+    }
 
     /// Declare auxiliary variable blocks (called when the layout is built).
     fn variables(&self, _design: &DesignRef, _layout: &mut LayoutBuilder) {}
@@ -167,19 +225,75 @@ impl<T: Constraint> DynTerm for T {
 }
 
 type Getter = for<'w> fn(EntityRef<'w>) -> Option<&'w dyn DynTerm>;
+type Spawner = fn(&mut EntityWorldMut, f64, Option<&serde_json::Value>) -> Result<(), String>;
+type Remover = fn(&mut EntityWorldMut);
+type WeightSetter = fn(&mut EntityWorldMut, f64) -> bool;
+type TableReader = for<'w> fn(EntityRef<'w>) -> Option<serde_json::Value>;
 
+/// One registered term and everything user-facing about it (see the module docs).
 #[derive(Clone, Copy)]
 pub struct TermEntry {
     pub name: &'static str,
     pub kind: TermKind,
     /// [`Constraint::REGULARIZER`].
     pub regularizer: bool,
+    /// [`Constraint::HARD`].
+    pub hard: bool,
+    pub description: &'static str,
+    pub default_weight: f64,
+    pub scene_keys: &'static [&'static str],
+    pub metrics: &'static [&'static str],
+    type_id: std::any::TypeId,
     get: Getter,
+    spawn: Spawner,
+    remove: Remover,
+    set_weight: WeightSetter,
+    table: TableReader,
 }
 
 impl TermEntry {
     pub fn get<'w>(&self, e: EntityRef<'w>) -> Option<&'w dyn DynTerm> {
         (self.get)(e)
+    }
+
+    /// Inserts the term (and its extras) built from a scene's weight and table.
+    pub fn spawn(
+        &self,
+        e: &mut EntityWorldMut,
+        weight: f64,
+        table: Option<&serde_json::Value>,
+    ) -> Result<(), String> {
+        if !weight.is_finite() || weight < 0.0 {
+            return Err(format!(
+                "constraint `{}`: weight {weight} must be finite and ≥ 0",
+                self.name
+            ));
+        }
+        (self.spawn)(e, weight, table)
+    }
+
+    pub fn remove(&self, e: &mut EntityWorldMut) {
+        (self.remove)(e)
+    }
+
+    /// Sets the weight of the design's term; false if it has none.
+    pub fn set_weight(&self, e: &mut EntityWorldMut, weight: f64) -> bool {
+        (self.set_weight)(e, weight)
+    }
+
+    /// The design's term as a scene table, if it has settings.
+    pub fn scene_table(&self, e: EntityRef) -> Option<serde_json::Value> {
+        (self.table)(e)
+    }
+
+    /// Whether the kind is `hard` (a constraint) or an energy, as listings write it.
+    pub fn kind_name(&self) -> &'static str {
+        match (self.kind, self.regularizer) {
+            (TermKind::Constraint, _) if self.hard => "hard constraint",
+            (TermKind::Constraint, _) => "constraint",
+            (TermKind::Energy, true) => "energy (regularizer)",
+            (TermKind::Energy, false) => "energy",
+        }
     }
 }
 
@@ -189,24 +303,92 @@ pub struct TermRegistry {
     entries: Vec<TermEntry>,
 }
 
+impl std::fmt::Debug for TermRegistry {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_list().entries(self.names()).finish()
+    }
+}
+
 impl TermRegistry {
-    pub fn register<T: Constraint>(&mut self, kind: TermKind) {
-        if self.entries.iter().any(|e| e.name == T::NAME) {
-            return;
-        }
+    /// Registers `T`. A second registration of the same type is ignored (plugins may share a
+    /// term); another type under a name already taken is an error naming it.
+    pub fn register<T: Constraint>(&mut self, kind: TermKind) -> Result<(), String> {
         fn get<'w, T: Constraint>(e: EntityRef<'w>) -> Option<&'w dyn DynTerm> {
             e.get::<T>().map(|t| t as &dyn DynTerm)
+        }
+        fn spawn<T: Constraint>(
+            e: &mut EntityWorldMut,
+            weight: f64,
+            table: Option<&serde_json::Value>,
+        ) -> Result<(), String> {
+            e.insert(T::from_scene(weight, table)?);
+            T::spawn_extras(table, e)
+        }
+        fn remove<T: Constraint>(e: &mut EntityWorldMut) {
+            e.remove::<T>();
+        }
+        fn set_weight_of<T: Constraint>(e: &mut EntityWorldMut, weight: f64) -> bool {
+            match e.get_mut::<T>() {
+                Some(mut t) => {
+                    t.set_weight(weight);
+                    true
+                }
+                None => false,
+            }
+        }
+        fn table<T: Constraint>(e: EntityRef) -> Option<serde_json::Value> {
+            e.get::<T>().and_then(Constraint::scene_table)
+        }
+        if let Some(other) = self.entries.iter().find(|e| e.name == T::NAME) {
+            if other.type_id == std::any::TypeId::of::<T>() {
+                return Ok(());
+            }
+            return Err(format!(
+                "two constraints are registered as `{}`; names must be unique",
+                T::NAME
+            ));
         }
         self.entries.push(TermEntry {
             name: T::NAME,
             kind,
             regularizer: T::REGULARIZER,
+            hard: T::HARD,
+            description: T::DESCRIPTION,
+            default_weight: T::DEFAULT_WEIGHT,
+            scene_keys: T::SCENE_KEYS,
+            metrics: T::METRICS,
+            type_id: std::any::TypeId::of::<T>(),
             get: get::<T>,
+            spawn: spawn::<T>,
+            remove: remove::<T>,
+            set_weight: set_weight_of::<T>,
+            table: table::<T>,
         });
+        Ok(())
     }
 
     pub fn entries(&self) -> &[TermEntry] {
         &self.entries
+    }
+
+    /// The entry called `name`.
+    pub fn entry(&self, name: &str) -> Option<&TermEntry> {
+        self.entries.iter().find(|e| e.name == name)
+    }
+
+    /// The registered names, in registration order.
+    pub fn names(&self) -> Vec<&'static str> {
+        self.entries.iter().map(|e| e.name).collect()
+    }
+
+    /// The entry called `name`, or an error listing the known names.
+    pub fn require(&self, name: &str) -> Result<&TermEntry, String> {
+        self.entry(name).ok_or_else(|| {
+            format!(
+                "unknown constraint `{name}` (known: {})",
+                self.names().join(", ")
+            )
+        })
     }
 }
 
@@ -216,17 +398,24 @@ pub trait NerviAppExt {
     fn add_energy<T: Constraint>(&mut self) -> &mut Self;
 }
 
+/// Registration of terms on a bevy `App`. A name taken by another type panics at startup
+/// with a message naming it (a plugin author's error, like a duplicate bevy plugin).
 impl NerviAppExt for App {
     fn add_constraint<T: Constraint>(&mut self) -> &mut Self {
-        self.world_mut()
-            .get_resource_or_init::<TermRegistry>()
-            .register::<T>(TermKind::Constraint);
-        self
+        register::<T>(self, TermKind::Constraint)
     }
     fn add_energy<T: Constraint>(&mut self) -> &mut Self {
-        self.world_mut()
-            .get_resource_or_init::<TermRegistry>()
-            .register::<T>(TermKind::Energy);
-        self
+        register::<T>(self, TermKind::Energy)
     }
+}
+
+fn register<T: Constraint>(app: &mut App, kind: TermKind) -> &mut App {
+    if let Err(e) = app
+        .world_mut()
+        .get_resource_or_init::<TermRegistry>()
+        .register::<T>(kind)
+    {
+        panic!("{e}");
+    }
+    app
 }

@@ -7,7 +7,7 @@ use crate::schema::Positions;
 use bevy_app::App;
 
 /// Pulls x of every vertex to `target` with weight `w` (linear).
-#[derive(Component)]
+#[derive(Component, Default)]
 struct PinX {
     target: f64,
     w: f64,
@@ -15,8 +15,12 @@ struct PinX {
 
 impl Constraint for PinX {
     const NAME: &'static str = "pin_x";
+    const DESCRIPTION: &'static str = "test term";
     fn weight(&self) -> f64 {
         self.w
+    }
+    fn set_weight(&mut self, w: f64) {
+        self.w = w;
     }
     fn rows(&self, d: &DesignRef, x: &Vars, out: &mut Rows) {
         let inv_l = 1.0 / d.length_scale;
@@ -27,16 +31,18 @@ impl Constraint for PinX {
 }
 
 /// |v0 − v1|² = len² (quadratic), in units of L².
-#[derive(Component)]
+#[derive(Component, Default)]
 struct EdgeLength {
     len: f64,
 }
 
 impl Constraint for EdgeLength {
     const NAME: &'static str = "edge_length";
+    const DESCRIPTION: &'static str = "test term";
     fn weight(&self) -> f64 {
         1.0
     }
+    fn set_weight(&mut self, _: f64) {}
     fn rows(&self, d: &DesignRef, x: &Vars, out: &mut Rows) {
         let l2 = d.length_scale * d.length_scale;
         let e = x.position(1) - x.position(0);
@@ -52,14 +58,16 @@ impl Constraint for EdgeLength {
 }
 
 /// Two huge equal-and-opposite rows on x0, x1: HᵀH is rank one at the scale of round-off.
-#[derive(Component)]
+#[derive(Component, Default)]
 struct Degenerate;
 
 impl Constraint for Degenerate {
     const NAME: &'static str = "degenerate";
+    const DESCRIPTION: &'static str = "test term";
     fn weight(&self) -> f64 {
         1e5
     }
+    fn set_weight(&mut self, _: f64) {}
     fn rows(&self, _d: &DesignRef, x: &Vars, out: &mut Rows) {
         let (a, b) = (x.position_cols(0)[0], x.position_cols(1)[0]);
         out.push(&[(a, 1.0), (b, 1.0)], 0.0);
@@ -69,14 +77,16 @@ impl Constraint for Degenerate {
 /// atan(x₀) = 0 on the x of vertex 0 (in metres). Newton's method, which is what
 /// (Gauss–)Newton is on one equation in one unknown, overshoots from |x₀| > 1.39:
 /// x ← x − atan(x)(1 + x²), each step further out with alternating sign.
-#[derive(Component)]
+#[derive(Component, Default)]
 struct Atan;
 
 impl Constraint for Atan {
     const NAME: &'static str = "atan";
+    const DESCRIPTION: &'static str = "test term";
     fn weight(&self) -> f64 {
         1.0
     }
+    fn set_weight(&mut self, _: f64) {}
     fn rows(&self, _d: &DesignRef, x: &Vars, out: &mut Rows) {
         let c = x.position_cols(0)[0];
         let t = x.x[c];
@@ -285,7 +295,12 @@ fn bad_designs_are_errors_and_leave_positions_alone() {
         step_design(app.world_mut(), e),
         Err(SolveError::NonFiniteRow { term: "pin_x", .. })
     ));
-    let before = app.world().get::<Positions>(e).unwrap().clone();
+    let original = quad_grid(1, 1, 1.0, 1.0).positions;
+    assert_eq!(
+        app.world().get::<Positions>(e).unwrap().0,
+        original,
+        "the failed steps moved nothing"
+    );
     assert_eq!(
         app.world()
             .get::<SolverStats>(e)
@@ -294,12 +309,35 @@ fn bad_designs_are_errors_and_leave_positions_alone() {
             .as_deref(),
         Some("constraint `pin_x` produced a non-finite row (at row 0); check its inputs")
     );
+    app.world_mut().entity_mut(e).insert(PinX {
+        target: 1.0,
+        w: 1.0,
+    });
+    app.world_mut()
+        .entity_mut(e)
+        .insert(crate::schema::Handles(vec![(4, DVec3::ZERO)]));
+    assert_eq!(
+        step_design(app.world_mut(), e),
+        Err(SolveError::BadInput(
+            "a handle is on vertex 4, which does not exist (the mesh has 4)".into()
+        ))
+    );
+    app.world_mut().entity_mut(e).insert((
+        crate::schema::Handles::default(),
+        crate::schema::Supports::free(3),
+    ));
+    assert!(matches!(
+        step_design(app.world_mut(), e),
+        Err(SolveError::BadInput(m)) if m.contains("supports list 3 vertices")
+    ));
+    app.world_mut()
+        .entity_mut(e)
+        .insert(crate::schema::Supports::free(4));
     app.world_mut().get_mut::<Positions>(e).unwrap().0[2] = DVec3::new(f64::NAN, 0.0, 0.0);
     assert_eq!(
         step_design(app.world_mut(), e),
         Err(SolveError::NonFinitePosition(2))
     );
-    assert!(before.0.iter().all(|p| p.is_finite()));
     let no_design = app.world_mut().spawn_empty().id();
     assert_eq!(
         step_design(app.world_mut(), no_design),
@@ -326,6 +364,47 @@ fn update_system_steps_running_designs_only() {
 }
 
 #[test]
+fn the_system_takes_the_step_budget_and_reports_every_step() {
+    let mut app = app();
+    let e = spawn_design(app.world_mut(), "a", quad_grid(1, 1, 1.0, 1.0));
+    app.world_mut().entity_mut(e).insert((
+        PinX {
+            target: 2.0,
+            w: 1.0,
+        },
+        DesignSettings(SolverSettings {
+            steps_per_frame: 2,
+            tolerance: 0.0,
+            step_tolerance: 0.0,
+            ..Default::default()
+        }),
+    ));
+    {
+        let mut d = app.world_mut().get_mut::<Design>(e).unwrap();
+        d.running = true;
+        d.steps_left = Some(3);
+    }
+    app.update(); // two steps: the frame's batch
+    assert_eq!(app.world().get::<LastSteps>(e).unwrap().0.len(), 2);
+    app.update(); // one: the budget's last
+    let last = &app.world().get::<LastSteps>(e).unwrap().0;
+    assert_eq!(last.len(), 1);
+    assert_eq!(last[0].as_ref().unwrap().iteration, 3);
+    let d = app.world().get::<Design>(e).unwrap();
+    assert!(!d.running && d.steps_left == Some(0), "{d:?}");
+    app.update(); // paused: nothing more
+    assert_eq!(app.world().get::<SolverStats>(e).unwrap().iterations, 3);
+
+    // `solve` goes through the same system and needs an app's schedule to do so.
+    let stats = solve(app.world_mut(), e, 2, |_, _| {}).unwrap();
+    assert_eq!(stats.iterations, 5);
+    let mut bare = World::new();
+    let b = spawn_design(&mut bare, "b", quad_grid(1, 1, 1.0, 1.0));
+    let err = solve(&mut bare, b, 1, |_, _| {}).unwrap_err();
+    assert!(err.to_string().contains("Main schedule"), "{err}");
+}
+
+#[test]
 fn frozen_positions_do_not_move() {
     let mut app = app();
     let e = spawn_design(app.world_mut(), "t", quad_grid(1, 1, 1.0, 1.0));
@@ -342,4 +421,80 @@ fn frozen_positions_do_not_move() {
     // The residual is reported, not hidden: (1² − 2²)/L² with L = 1.
     let s = app.world().get::<SolverStats>(e).unwrap();
     assert!((s.terms[0].max - 3.0).abs() < 1e-12, "{:?}", s.terms);
+}
+
+/// A playground left running: 1,000 steps keep the history at its capacity, and despawning the
+/// design drops its solver state.
+#[test]
+fn history_stays_bounded_and_state_goes_with_the_design() {
+    let mut app = app();
+    let e = spawn_design(app.world_mut(), "t", quad_grid(2, 2, 2.0, 2.0));
+    app.world_mut().entity_mut(e).insert(PinX {
+        target: 0.5,
+        w: 1.0,
+    });
+    for k in 0..1000 {
+        // Move the design from outside now and then, as a drag does.
+        if k % 100 == 50 {
+            app.world_mut().get_mut::<Positions>(e).unwrap().0[0].x += 0.1;
+        }
+        step_design(app.world_mut(), e).unwrap();
+    }
+    let s = app.world().get::<SolverStats>(e).unwrap();
+    assert_eq!(s.iterations, 1000);
+    assert_eq!(s.history.len(), HISTORY_CAPACITY);
+    assert_eq!(s.history.back().unwrap().iteration, 1000);
+    assert_eq!(
+        s.history.front().unwrap().iteration,
+        1000 - HISTORY_CAPACITY + 1
+    );
+    assert!(app.world().resource::<SolverStates>().0.contains_key(&e));
+    app.world_mut().despawn(e);
+    assert!(!app.world().resource::<SolverStates>().0.contains_key(&e));
+}
+
+/// |v₀ − v₁|² = 1 with a gradient that is off by a factor on one side, or misses an entry:
+/// the finite-difference checker must catch both.
+#[derive(Component, Default)]
+struct WrongGradient {
+    drop_entry: bool,
+}
+
+impl Constraint for WrongGradient {
+    const NAME: &'static str = "wrong_gradient";
+    const DESCRIPTION: &'static str = "test term with a wrong Jacobian";
+    fn weight(&self) -> f64 {
+        1.0
+    }
+    fn set_weight(&mut self, _: f64) {}
+    fn rows(&self, _d: &DesignRef, x: &Vars, out: &mut Rows) {
+        let e = x.position(1) - x.position(0);
+        let mut entries: Vec<(usize, f64)> =
+            entries::difference(x.position_cols(1), x.position_cols(0), 2.0 * e).to_vec();
+        if self.drop_entry {
+            entries.pop(); // ∂/∂z₀ missing
+        } else {
+            entries[0].1 *= 1.5; // ∂/∂x₁ wrong
+        }
+        out.push(&entries, e.length_squared() - 1.0);
+    }
+}
+
+#[test]
+fn finite_difference_check_catches_wrong_and_missing_entries() {
+    for drop_entry in [false, true] {
+        let mut app = app();
+        app.add_constraint::<WrongGradient>();
+        let e = spawn_design(app.world_mut(), "t", quad_grid(1, 1, 1.0, 1.0));
+        app.world_mut()
+            .entity_mut(e)
+            .insert(WrongGradient { drop_entry });
+        let r = fd::check_constraint::<WrongGradient>(app.world(), e, fd::FdOptions::default());
+        assert!(r.max_error > 0.1, "{drop_entry}: {r:?}");
+        let caught = std::panic::catch_unwind(|| r.assert_ok(1e-6));
+        assert!(
+            caught.is_err(),
+            "{drop_entry}: assert_ok passed a wrong Jacobian"
+        );
+    }
 }

@@ -27,9 +27,11 @@ pub(super) fn terms(ui: &mut egui::Ui, edits: &mut Edits) {
                         TermKind::Energy => "energy",
                     };
                     let (mut enabled, mut weight) = (t.enabled, t.weight);
-                    let check = ui.checkbox(&mut enabled, t.name).on_hover_text(kind);
+                    let check = ui
+                        .checkbox(&mut enabled, t.name)
+                        .on_hover_text(format!("{kind}: {}", t.description));
                     let slider = ui.add_enabled(
-                        t.editable && t.enabled,
+                        t.enabled,
                         egui::Slider::new(&mut weight, 1e-4..=1e3)
                             .logarithmic(true)
                             .text("weight"),

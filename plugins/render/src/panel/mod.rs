@@ -6,7 +6,6 @@ mod report;
 
 use crate::DesignLoader;
 use crate::camera::FrameRequest;
-use crate::design_state::TermControls;
 use crate::interaction::Tool;
 use crate::overlays::CrossFieldSources;
 use crate::solver_host::{self, Edits, Snapshot, SolverHost};
@@ -36,7 +35,6 @@ pub(crate) struct PanelParams<'w> {
     width: ResMut<'w, PanelWidth>,
     frame: ResMut<'w, FrameRequest>,
     loader: Option<Res<'w, DesignLoader>>,
-    controls: Res<'w, TermControls>,
     sources: Res<'w, CrossFieldSources>,
 }
 
@@ -104,9 +102,9 @@ fn files(ui: &mut egui::Ui, p: &mut PanelParams, commands: &mut Commands) {
                     && let Some(loader) = &p.loader
                 {
                     let path = p.state.open_path.trim().to_string();
-                    p.state.message = match (loader.0)(Path::new(&path)).and_then(|d| {
-                        solver_host::replace_design(commands, d, &p.controls, &p.sources)
-                    }) {
+                    p.state.message = match (loader.0)(Path::new(&path))
+                        .and_then(|d| solver_host::replace_design(commands, d, &p.sources))
+                    {
                         Ok(()) => format!("opened {path}"),
                         Err(e) => e,
                     };
