@@ -50,6 +50,8 @@ pub struct SceneFile {
     pub solver: SolverSpec,
     #[serde(default)]
     pub handles: Vec<HandleSpec>,
+    #[serde(default, skip_serializing_if = "AnalysisSpec::is_empty")]
+    pub analysis: AnalysisSpec,
     /// Constraint tables, e.g. `[equilibrium]`, and anything misspelt (an error later).
     #[serde(flatten)]
     pub tables: BTreeMap<String, toml::Value>,
@@ -145,6 +147,20 @@ pub struct SolverSpec {
     pub energy_floor: Option<f64>,
 }
 
+/// Analyses kept up to date on the design (outputs, not constraints).
+#[derive(Debug, Clone, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct AnalysisSpec {
+    /// Ball radius (m) of the curvature shape operators (thesis eq. 4.3); unset: none.
+    pub curvature_radius: Option<f64>,
+}
+
+impl AnalysisSpec {
+    fn is_empty(&self) -> bool {
+        self.curvature_radius.is_none()
+    }
+}
+
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct HandleSpec {
@@ -161,6 +177,7 @@ pub struct Scene {
     pub supports: Supports,
     pub loads: Loads,
     pub handles: Handles,
+    pub curvature: Option<CurvatureAnalysis>,
     pub constraints: Vec<(String, f64)>,
     /// The settings table of each constraint that has one (as JSON for the registry).
     pub tables: BTreeMap<String, serde_json::Value>,
@@ -283,6 +300,12 @@ impl Scene {
             }
             handles.0.push((h.vertex, DVec3::from_array(h.target)));
         }
+        let curvature = spec
+            .analysis
+            .curvature_radius
+            .map(CurvatureAnalysis::new)
+            .transpose()
+            .map_err(|e| invalid(file, format!("[analysis] curvature_radius: {e}")))?;
         let mut constraints = Vec::new();
         for (name, &w) in &spec.constraints {
             check_constraint(registry, name, w).map_err(|m| invalid(file, m))?;
@@ -295,7 +318,7 @@ impl Scene {
                     file,
                     format!(
                         "unknown section [{name}] (sections: mesh, supports, loads, constraints, \
-                         solver, handles, and the table of a constraint: {})",
+                         solver, handles, analysis, and the table of a constraint: {})",
                         registry.names().join(", ")
                     ),
                 ));
@@ -327,6 +350,7 @@ impl Scene {
             supports,
             loads,
             handles,
+            curvature,
             constraints,
             tables,
             settings,
@@ -373,6 +397,7 @@ impl Scene {
             supports,
             loads,
             handles: Handles::default(),
+            curvature: None,
             constraints,
             tables: BTreeMap::new(),
             settings: SolverSettings::default(),
@@ -393,6 +418,9 @@ impl Scene {
         ));
         if let Some(r) = &self.reference {
             ent.insert(Reference(r.clone()));
+        }
+        if let Some(c) = self.curvature {
+            ent.insert(c);
         }
         let has = |n: &str| self.constraints.iter().any(|(c, _)| c == n);
         // Supports and handles need their constraints to mean anything: add them implicitly.

@@ -52,7 +52,7 @@ pub fn run(args: ViewArgs) -> Result<(), String> {
     let design = load(&args.input)?;
     let config = ViewerConfig {
         loader: Some(DesignLoader(Arc::new(load))),
-        cross_fields: CrossFieldSources(vec![stress_directions()]),
+        cross_fields: CrossFieldSources(vec![stress_directions(), curvature_directions()]),
         screenshot: args.screenshot.map(|p| (p, args.frames)),
         play: args.play,
         window_size: args.size,
@@ -93,6 +93,40 @@ fn load(path: &Path) -> Result<LoadedDesign, String> {
         world: std::mem::take(app.world_mut()),
         entity,
         label,
+    })
+}
+
+/// Principal curvature directions from the design's `ShapeOperators` (a scene with
+/// `[analysis] curvature_radius`), scaled by |κ| over the 90th percentile of |κ| (at most 1),
+/// so that a few noisy vertices do not shrink every cross.
+fn curvature_directions() -> CrossFieldSource {
+    Arc::new(|world, entity| {
+        let ops = world.get::<nervi_core::prelude::ShapeOperators>(entity)?;
+        let mut magnitudes: Vec<f64> = ops
+            .principal
+            .iter()
+            .flat_map(|c| [c.k1.abs(), c.k2.abs()])
+            .filter(|k| k.is_finite())
+            .collect();
+        magnitudes.sort_by(f64::total_cmp);
+        let scale = *magnitudes.get(magnitudes.len() * 9 / 10)?;
+        if scale <= 0.0 {
+            return None;
+        }
+        let positions = world.get::<nervi_core::schema::Positions>(entity)?;
+        let crosses = ops
+            .principal
+            .iter()
+            .zip(&positions.0)
+            .map(|(c, &at)| Cross {
+                at,
+                dirs: [(c.d1, c.k1), (c.d2, c.k2)].map(|(d, k)| d * (k.abs() / scale).min(1.0)),
+            })
+            .collect();
+        Some(CrossField {
+            name: "principal curvature".into(),
+            crosses,
+        })
     })
 }
 

@@ -2,6 +2,7 @@
 
 mod common;
 use common::*;
+use std::path::Path;
 
 #[test]
 fn dome_scene_is_planarized_and_reported() {
@@ -88,6 +89,16 @@ fn bad_input_gives_one_line_errors() {
     let bad_key = tmp("bad_key.toml");
     std::fs::write(&bad_key, "[mesh]\nprimitive = \"quad_grid\"\ncolour = 3\n").unwrap();
     assert_one_line_error(&nervi(&["solve", bad_key.to_str().unwrap()]), "colour");
+    let bad_radius = tmp("bad_radius.toml");
+    std::fs::write(
+        &bad_radius,
+        "[mesh]\nprimitive = \"quad_grid\"\n[analysis]\ncurvature_radius = -1.0\n",
+    )
+    .unwrap();
+    assert_one_line_error(
+        &nervi(&["solve", bad_radius.to_str().unwrap()]),
+        "curvature_radius",
+    );
     let bad_constraint = tmp("bad_constraint.toml");
     std::fs::write(
         &bad_constraint,
@@ -167,4 +178,55 @@ fn bench_prints_json_lines_with_timings() {
     }
     assert_eq!(lines[3]["summary"], true);
     assert!(lines[3]["numeric_factor_ms"].as_f64().unwrap() > 0.0);
+}
+
+/// `[analysis] curvature_radius` keeps the design's shape operators (eq. 4.3) current: after a
+/// solve they are those of the final positions, not of the input.
+#[test]
+fn scene_curvature_analysis_follows_the_solve() {
+    use nervi_core::curvature::vertex_curvatures;
+    use nervi_core::prelude::*;
+    let dome = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/meshes/dome_20x20.obj");
+    let scene = tmp("dome_curvature.toml");
+    std::fs::write(
+        &scene,
+        format!(
+            "[mesh]\nfile = {:?}\n[supports]\nboundary = \"fixed\"\n\
+             [constraints]\nplanarity = 1.0\nfairness = 0.01\n[analysis]\ncurvature_radius = 3.0\n",
+            dome.display().to_string()
+        ),
+    )
+    .unwrap();
+    let scene = nervi::scene::Scene::load(&scene).unwrap();
+    let mut app = nervi::headless_app();
+    let e = scene.spawn(app.world_mut());
+    nervi_core::solver::solve(app.world_mut(), e, 5, |_, _| {}).unwrap();
+    let world = app.world();
+    let p = &world.get::<Positions>(e).unwrap().0;
+    let moved = p
+        .iter()
+        .zip(&scene.data.positions)
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0, f64::max);
+    assert!(moved > 1e-3, "the solve moved the dome by {moved} m only");
+    let ops = world.get::<ShapeOperators>(e).expect("shape operators");
+    let fresh = vertex_curvatures(&scene.data.mesh, p, 3.0).unwrap();
+    assert_eq!(ops.radius, 3.0);
+    for (a, b) in ops.principal.iter().zip(&fresh) {
+        assert!((a.k1 - b.k1).abs() < 1e-12 && (a.k2 - b.k2).abs() < 1e-12);
+    }
+    // A dome: positive Gaussian curvature inside (both κ of one sign, well above the noise).
+    let mesh = &scene.data.mesh;
+    let interior: Vec<usize> = (0..mesh.n_vertices())
+        .filter(|&v| !mesh.is_boundary_vertex(v))
+        .collect();
+    let synclastic = interior
+        .iter()
+        .filter(|&&v| ops.principal[v].k1 * ops.principal[v].k2 > 0.0)
+        .count();
+    assert!(
+        synclastic * 10 > interior.len() * 9,
+        "{synclastic} of {} synclastic",
+        interior.len()
+    );
 }

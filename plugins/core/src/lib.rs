@@ -4,6 +4,7 @@
 pub mod curvature;
 pub mod mesh;
 pub mod schema;
+pub mod shape_operators;
 pub mod solver;
 
 use bevy_app::{App, Plugin};
@@ -15,6 +16,7 @@ pub mod prelude {
     pub use crate::schema::{
         Handles, Loads, Metric, Metrics, Positions, Reference, Support, Supports,
     };
+    pub use crate::shape_operators::{CurvatureAnalysis, ShapeOperators};
     pub use crate::solver::{
         Constraint, Design, DesignRef, GuidedProjectionPlugin, Layout, LayoutBuilder, NerviAppExt,
         Rows, SolveError, SolverSettings, SolverStats, Unknowns, Vars, cols3, solve, spawn_design,
@@ -22,11 +24,15 @@ pub mod prelude {
     };
 }
 
-/// The core plugin: solver resources and the interactive `Update` step.
+/// The core plugin: solver resources, the interactive `Update` step and the `PostUpdate`
+/// curvature analysis of the designs that ask for it.
 pub struct NerviCorePlugin;
 
 impl Plugin for NerviCorePlugin {
     fn build(&self, app: &mut App) {
-        app.add_plugins(solver::GuidedProjectionPlugin);
+        app.add_plugins(solver::GuidedProjectionPlugin).add_systems(
+            bevy_app::PostUpdate,
+            shape_operators::update_shape_operators,
+        );
     }
 }

@@ -187,6 +187,8 @@ pub fn host_design(
         };
         ent.insert(Reference(data));
     }
+    // The analysis the overlays draw (stress tensors, shape operators) of the loaded shape.
+    let _ = world.try_run_schedule(bevy::app::PostUpdate);
     let state = design_state::capture(world, e)
         .ok_or_else(|| format!("{}: the scene has no design to view", design.label))?;
     let snapshot = Snapshot::read(world, e, &design.label, 1, sources)
