@@ -451,13 +451,7 @@ impl Scene {
 }
 
 fn check_constraint(registry: &TermRegistry, name: &str, weight: f64) -> Result<(), String> {
-    registry.require(name)?;
-    if !weight.is_finite() || weight < 0.0 {
-        return Err(format!(
-            "constraint `{name}`: weight {weight} must be finite and ≥ 0"
-        ));
-    }
-    Ok(())
+    registry.require(name)?.check_weight(weight)
 }
 
 /// Builds every term once on a scratch entity, so that a bad table is an error at load time.

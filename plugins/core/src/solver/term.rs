@@ -256,6 +256,18 @@ impl TermEntry {
         (self.get)(e)
     }
 
+    /// A weight this term can take: finite and ≥ 0.
+    pub fn check_weight(&self, weight: f64) -> Result<(), String> {
+        if weight.is_finite() && weight >= 0.0 {
+            Ok(())
+        } else {
+            Err(format!(
+                "constraint `{}`: weight {weight} must be finite and ≥ 0",
+                self.name
+            ))
+        }
+    }
+
     /// Inserts the term (and its extras) built from a scene's weight and table.
     pub fn spawn(
         &self,
@@ -263,12 +275,7 @@ impl TermEntry {
         weight: f64,
         table: Option<&serde_json::Value>,
     ) -> Result<(), String> {
-        if !weight.is_finite() || weight < 0.0 {
-            return Err(format!(
-                "constraint `{}`: weight {weight} must be finite and ≥ 0",
-                self.name
-            ));
-        }
+        self.check_weight(weight)?;
         (self.spawn)(e, weight, table)
     }
 
