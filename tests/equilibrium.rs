@@ -197,9 +197,59 @@ fn bundled_examples_meet_the_thesis_criteria_in_ten_steps() {
     assert!(v["max_tension_kN"].as_f64().unwrap() > 10.0, "{v}");
 }
 
+/// The README's row for a bundled example: (criteria met at step, max planarity %, mean
+/// equilibrium % after 10 steps), read from the table so that the figures cannot go stale.
+fn readme_figures(name: &str) -> (usize, f64, f64) {
+    let readme =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    let row = readme
+        .lines()
+        .find(|l| l.starts_with(&format!("| `{name}.toml` |")))
+        .unwrap_or_else(|| panic!("README has no row for {name}.toml"));
+    let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+    let step = cells[4].parse().unwrap();
+    let pct: Vec<f64> = cells[5]
+        .split(',')
+        .map(|c| c.trim().trim_end_matches('%').trim().parse().unwrap())
+        .collect();
+    (step, pct[0], pct[1])
+}
+
+/// `measured` matches the README's `printed` figure to its printed precision (half a unit in
+/// the last printed digit, plus a fifth for round-off across machines).
+fn matches_printed(measured: f64, printed: f64) -> bool {
+    let digits = |x: f64| {
+        let s = format!("{x}");
+        s.split('.').nth(1).map_or(0, |d| d.len()) as i32
+    };
+    let unit = 10f64.powi(-digits(printed).max(2));
+    (measured - printed).abs() <= 0.7 * unit + 0.2 * printed
+}
+
+/// The README's table of bundled post-optimizations is what the solver does.
+#[test]
+fn readme_figures_of_the_bundled_examples_hold() {
+    for name in EXAMPLES {
+        let (_, planarity, equilibrium) = readme_figures(name);
+        let scene = nervi::scene::Scene::load(&scene_path(name)).unwrap();
+        let mut app = nervi::headless_app();
+        let e = scene.spawn(app.world_mut());
+        nervi_core::solver::solve(app.world_mut(), e, 10, |_, _| {}).unwrap();
+        let m = app.world().get::<nervi_core::schema::Metrics>(e).unwrap();
+        let (p, q) = (
+            m.get("planarity_max_pct").unwrap(),
+            m.get("equilibrium_mean_pct").unwrap(),
+        );
+        assert!(
+            matches_printed(p, planarity) && matches_printed(q, equilibrium),
+            "{name}: {p:.5} %, {q:.5} % after 10 steps; the README says {planarity} %, {equilibrium} %"
+        );
+    }
+}
+
 /// The inputs are neither planar nor in equilibrium (not even with the best force densities
-/// for their geometry: force-finding with positions frozen); the iterations at which each
-/// example first meets both criteria are printed (`--nocapture`).
+/// for their geometry: force-finding with positions frozen); each example first meets both
+/// criteria at the step the README gives.
 #[test]
 fn bundled_inputs_start_far_from_the_criteria() {
     use nervi::scene::Scene;
@@ -236,7 +286,11 @@ fn bundled_inputs_start_far_from_the_criteria() {
             metric(&app, e, "planarity_max_pct"),
             metric(&app, e, "equilibrium_mean_pct")
         );
-        assert!(first.is_some(), "{name}");
+        assert_eq!(
+            first,
+            Some(readme_figures(name).0),
+            "{name}: the README's step"
+        );
     }
 }
 
