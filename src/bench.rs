@@ -1,5 +1,6 @@
 //! `nervi bench gp`: per-step timings of the guided projection on the noisy quad dome (with
 //! `equilibrium`, under the scene loader's default loads, see `Scene::from_mesh`).
+//! `nervi bench align`: per-step timings of the stress–curvature alignment.
 
 use crate::scene::Scene;
 use nervi_core::mesh::primitives::noisy_quad_dome;
@@ -217,5 +218,66 @@ pub fn run_table(t: &GpTable, mut line: impl FnMut(Value)) -> Result<(), String>
         }
     }
     line(json!({"summary": true, "cases": cases, "met": met, "merit_monotone": monotone}));
+    Ok(())
+}
+
+/// Stress–curvature alignment steps on an elliptic dome over a disk of radius 10 m
+/// (`rings` rings of 3·`rings` vertices: 26 rings give 2,029 vertices), boundary fixed,
+/// default loads, equilibrium + alignment + closeness + fairness. One JSON line per step, then
+/// a summary with the mean step time after the first (which includes the symbolic analysis).
+pub fn run_align(
+    rings: usize,
+    iterations: usize,
+    mut line: impl FnMut(Value),
+) -> Result<(), String> {
+    if rings < 2 {
+        return Err("--rings must be at least 2".into());
+    }
+    let mut data = nervi_core::mesh::primitives::disk(10.0, rings, 3 * rings);
+    nervi_core::mesh::primitives::lift(&mut data, |x, y| {
+        4.0 - 0.02 * x * x - 0.035 * y * y + 0.01 * x * y
+    });
+    let vertices = data.positions.len();
+    let constraints =
+        crate::scene::parse_constraint_list("equilibrium,alignment,closeness,fairness", None)?;
+    let scene = Scene::from_mesh("bench", data, constraints)?;
+    let mut app = crate::headless_app();
+    let world = app.world_mut();
+    let e = scene.spawn(world);
+    let mut steps = Vec::new();
+    let mut first = None;
+    for k in 0..iterations {
+        let r = step_design(world, e).map_err(|e| e.to_string())?;
+        let m = world.get::<Metrics>(e).unwrap();
+        let mean = m.get("alignment_mean_deg").unwrap_or(f64::NAN);
+        first.get_or_insert(mean);
+        line(json!({
+            "step": k + 1,
+            "step_ms": r.timings.step_ms,
+            "rows_ms": r.timings.rows_ms,
+            "factor_ms": r.timings.factor_ms,
+            "alignment_mean_deg": mean,
+            "equilibrium_mean_pct": m.get("equilibrium_mean_pct"),
+        }));
+        steps.push(r.timings.step_ms);
+    }
+    let steady = &steps[steps.len().min(1)..];
+    let s = world.get::<SolverStats>(e).unwrap();
+    let m = world.get::<Metrics>(e).unwrap();
+    line(json!({
+        "summary": true,
+        "vertices": vertices,
+        "variables": s.variables,
+        "rows": s.rows,
+        "factor_nnz": s.factor_nnz,
+        "steps": steps.len(),
+        "first_step_ms": steps.first(),
+        "mean_step_ms": steady.iter().sum::<f64>() / steady.len().max(1) as f64,
+        "alignment_mean_deg_after_step_1": first,
+        "alignment_mean_deg": m.get("alignment_mean_deg"),
+        "alignment_p95_deg": m.get("alignment_p95_deg"),
+        "equilibrium_mean_pct": m.get("equilibrium_mean_pct"),
+        "max_displacement_pct_of_span": m.get("max_displacement_pct_of_span"),
+    }));
     Ok(())
 }

@@ -18,6 +18,8 @@ impl PluginGroup for NerviPlugins {
             .add(nervi_core::NerviCorePlugin)
             .add(nervi_geometry::NerviGeometryPlugin)
             .add(nervi_equilibrium::NerviEquilibriumPlugin)
+            // After equilibrium: the alignment reads the force densities it declares.
+            .add(nervi_alignment::NerviAlignmentPlugin)
     }
 }
 

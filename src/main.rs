@@ -123,6 +123,13 @@ enum Bench {
         #[arg(long, value_delimiter = ',', default_values_t = [0.05, 0.1, 0.2])]
         noise: Vec<f64>,
     },
+    /// Stress–curvature alignment steps on an elliptic dome over a disk (26 rings: 2,029 vertices).
+    Align {
+        #[arg(long, default_value_t = 26)]
+        rings: usize,
+        #[arg(long, default_value_t = 10)]
+        iterations: usize,
+    },
     /// Quad remeshing of the analytic 12 m × 8 m roof on N × 2N/3 cells (N = 122: 19,764 triangles).
     Remesh {
         #[arg(long, default_value_t = 122)]
@@ -215,6 +222,9 @@ fn run(cli: Cli) -> Result<(), String> {
             };
             run_gp(&b, |v| println!("{v}"))
         }
+        Command::Bench {
+            what: Bench::Align { rings, iterations },
+        } => nervi::bench::run_align(rings, iterations, |v| println!("{v}")),
         Command::Bench {
             what: Bench::Remesh { grid, edge },
         } => {

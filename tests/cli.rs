@@ -139,6 +139,25 @@ fn bad_input_gives_one_line_errors() {
         &nervi(&["solve", "assets/meshes/dome_20x20.obj"]),
         "needs --constraints",
     );
+    // Alignment is the membrane model of a triangle mesh, and needs the force densities.
+    assert_one_line_error(
+        &nervi(&[
+            "solve",
+            "assets/meshes/dome_20x20.obj",
+            "--constraints",
+            "equilibrium,alignment",
+        ]),
+        "works on triangle meshes",
+    );
+    assert_one_line_error(
+        &nervi(&[
+            "solve",
+            "assets/meshes/dome_20x20.obj",
+            "--constraints",
+            "alignment",
+        ]),
+        "needs `equilibrium`",
+    );
     // Weights so large that the normal matrix overflows: a solver failure, reported.
     assert_one_line_error(
         &nervi(&[

@@ -21,7 +21,7 @@ pub use constraint::{
 pub use loads::LoadModel;
 pub use outputs::{
     AllowableStress, EquilibriumOutputs, StressEstimate, StressTensors, analyse, force_densities,
-    outputs, refresh_outputs, update_equilibrium_outputs,
+    outputs, refresh_outputs, stress_tensors, update_equilibrium_outputs,
 };
 pub use validate::{EquilibriumError, check_inputs};
 

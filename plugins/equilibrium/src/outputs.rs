@@ -156,6 +156,21 @@ impl EquilibriumOutputs {
     }
 }
 
+/// S̄ᵢ = Σⱼ wᵢⱼ(v̄ᵢ − v̄ⱼ)(v̄ᵢ − v̄ⱼ)ᵀ at every vertex (eq. 4.4 without 1/Āᵢ) as (xx, yy, xy).
+pub fn stress_tensors(mesh: &PolyMesh, p: &[DVec3], w: &[f64]) -> Vec<[f64; 3]> {
+    let mut tensor = vec![[0.0f64; 3]; mesh.n_vertices()];
+    for ([a, b], &w) in mesh.edges().zip(w) {
+        let d = p[a] - p[b];
+        let t = [w * d.x * d.x, w * d.y * d.y, w * d.x * d.y];
+        for v in [a, b] {
+            for k in 0..3 {
+                tensor[v][k] += t[k];
+            }
+        }
+    }
+    tensor
+}
+
 /// Member forces, reactions, residuals, stress estimates and volume of positions `p` with force
 /// densities `w` (one per edge) under `loads`.
 pub fn analyse(
@@ -173,23 +188,17 @@ pub fn analyse(
         .map(|e| mesh.edge_length(p, e))
         .collect();
     let axial: Vec<f64> = w.iter().zip(&lengths).map(|(w, l)| w * l).collect();
-    // Σⱼ wᵢⱼ(vᵢ − vⱼ) + pᵢ and S̄ᵢ at every vertex.
+    // Σⱼ wᵢⱼ(vᵢ − vⱼ) + pᵢ at every vertex.
     let mut sum: Vec<DVec3> = vertex_loads
         .iter()
         .map(|&l| DVec3::new(0.0, 0.0, -l))
         .collect();
-    let mut tensor = vec![[0.0f64; 3]; n];
     for (e, [a, b]) in mesh.edges().enumerate() {
         let d = p[a] - p[b];
         sum[a] += w[e] * d;
         sum[b] -= w[e] * d;
-        let t = [w[e] * d.x * d.x, w[e] * d.y * d.y, w[e] * d.x * d.y];
-        for v in [a, b] {
-            for k in 0..3 {
-                tensor[v][k] += t[k];
-            }
-        }
     }
+    let tensor = stress_tensors(mesh, p, w);
     let free: Vec<bool> = (0..n).map(|v| is_free(supports, v)).collect();
     let free_vertices = free.iter().filter(|&&f| f).count();
     let mean_load = if free_vertices == 0 {

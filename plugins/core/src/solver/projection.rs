@@ -448,6 +448,11 @@ impl GuidedProjection {
             initial: &self.initial,
             length_scale: self.length_scale,
         };
+        for t in &terms {
+            t.term
+                .check(&design, layout)
+                .map_err(|m| SolveError::BadInput(format!("{}: {m}", t.term.name())))?;
+        }
 
         // 0. Held unknowns: set them, and eliminate them from the step.
         self.held.clear();

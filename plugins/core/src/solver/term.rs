@@ -167,6 +167,13 @@ pub trait Constraint: Component<Mutability = bevy_ecs::component::Mutable> + Def
     /// Declare auxiliary variable blocks (called when the layout is built).
     fn variables(&self, _design: &DesignRef, _layout: &mut LayoutBuilder) {}
 
+    /// What this term needs of its design beyond its own component (another term, a kind of
+    /// mesh), checked before every step: an `Err` fails the step with
+    /// [`super::SolveError::BadInput`] naming the term, instead of rows that mean nothing.
+    fn check(&self, _design: &DesignRef, _layout: &Layout) -> Result<(), String> {
+        Ok(())
+    }
+
     /// Initial values of the auxiliary variables (positions are already set in `x`).
     fn initialize(&self, _design: &DesignRef, _layout: &Layout, _x: &mut [f64]) {}
 
@@ -194,6 +201,7 @@ pub trait DynTerm: Send + Sync {
     fn name(&self) -> &'static str;
     fn weight(&self) -> f64;
     fn variables(&self, design: &DesignRef, layout: &mut LayoutBuilder);
+    fn check(&self, design: &DesignRef, layout: &Layout) -> Result<(), String>;
     fn initialize(&self, design: &DesignRef, layout: &Layout, x: &mut [f64]);
     fn held(&self, design: &DesignRef, layout: &Layout, out: &mut Vec<(usize, f64)>);
     fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows);
@@ -209,6 +217,9 @@ impl<T: Constraint> DynTerm for T {
     }
     fn variables(&self, d: &DesignRef, l: &mut LayoutBuilder) {
         Constraint::variables(self, d, l)
+    }
+    fn check(&self, d: &DesignRef, l: &Layout) -> Result<(), String> {
+        Constraint::check(self, d, l)
     }
     fn initialize(&self, d: &DesignRef, l: &Layout, x: &mut [f64]) {
         Constraint::initialize(self, d, l, x)

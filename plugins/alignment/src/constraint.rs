@@ -1,0 +1,521 @@
+//! The alignment constraint: the variables and equations of §4.4.1, all of degree ≤ 2.
+//!
+//! Unknowns besides the positions and the equilibrium's force densities w:
+//! - nᶠ per triangle (the shared face-normal block): nᶠ·(edge) = 0, |nᶠ|² = 1;
+//! - cₑ = n_left × n_right per interior edge (3);
+//! - Wᵢ, the extended shape operator (6, symmetric): Wᵢ = Σₑ sym(cₑ dₑᵀ) (eq. 4.5, no 1/Aᵢ);
+//! - f̄ₑ = wₑ d̄ₑ, the projected force vector per edge (2);
+//! - S̄ᵢ, the projected stress tensor (3): S̄ᵢ = Σₑ sym(f̄ₑ d̄ₑᵀ) (eq. 4.4, no 1/Āᵢ);
+//! - λ₁, λ₂ and a₁, a₂ (2 + 6): Wᵢaₖ = λₖaₖ, |aₖ|² = 1, (a₁ + a₂)·n̂ᵢ = 0 with n̂ᵢ the mean of the
+//!   unknown normals of the faces at i;
+//! - bᵢ = adj(S̄ᵢ) ā₂ (2), so that the Airy conjugacy ā₁ᵀ adj(S̄ᵢ) ā₂ = ā₁·bᵢ = 0 is quadratic;
+//!   skipped where the initial tangent plane is vertical (|n_z| < 0.01).
+//!
+//! dₑ = v_target − v_origin of the edge's half-edge; both flip with the orientation, so each
+//! product is the edge's own. Per-vertex equations hold at the free interior vertices (a
+//! support's tensor carries its reaction; a boundary vertex has half a ring). Every row is
+//! divided by the scale of the block it defines, so that weight 1 is "as important as the
+//! others" at any size and load.
+
+use crate::measure::{SYM3, edge_frame, is_aligned_vertex, measure, sym_outer};
+use bevy_ecs::prelude::*;
+use nervi_core::curvature::symmetric_eigen3;
+use nervi_core::mesh::{DVec3, PolyMesh};
+use nervi_core::prelude::*;
+use nervi_core::solver::{Block, cols3};
+use nervi_equilibrium::{Equilibrium, FORCE_DENSITIES};
+use nervi_geometry::planarity::{
+    FACE_NORMALS, declare_face_normals, init_face_normals, push_face_plane_rows,
+};
+
+const EDGE_NORMALS: &str = "alignment_edge_normals";
+const SHAPE: &str = "alignment_shape_operator";
+const EIGENVALUES: &str = "alignment_eigenvalues";
+const DIRECTIONS: &str = "alignment_directions";
+const EDGE_FORCES: &str = "alignment_edge_forces";
+const STRESS: &str = "alignment_stress";
+const AIRY: &str = "alignment_airy";
+
+#[derive(Component, Debug, Clone, PartialEq)]
+pub struct Alignment {
+    pub weight: f64,
+}
+
+impl Default for Alignment {
+    fn default() -> Self {
+        Self { weight: 1.0 }
+    }
+}
+
+/// The design's initial shape quantities the block scales come from.
+struct Initial {
+    c: Vec<DVec3>,
+    w_ops: Vec<[f64; 6]>,
+}
+
+fn initial_products(mesh: &PolyMesh, p: &[DVec3]) -> Initial {
+    let mut c = vec![DVec3::ZERO; mesh.n_edges()];
+    let mut w_ops = vec![[0.0; 6]; mesh.n_vertices()];
+    for (e, ce) in c.iter_mut().enumerate() {
+        let (a, b, Some((l, r))) = edge_frame(mesh, e) else {
+            continue;
+        };
+        *ce = mesh.face_normal(p, l).cross(mesh.face_normal(p, r));
+        let d = p[b] - p[a];
+        for (k, &pair) in SYM3.iter().enumerate() {
+            let m = sym_outer(*ce, d, pair);
+            w_ops[a][k] += m;
+            w_ops[b][k] += m;
+        }
+    }
+    Initial { c, w_ops }
+}
+
+fn rms(values: impl Iterator<Item = f64>) -> f64 {
+    let (mut s, mut n) = (0.0, 0usize);
+    for v in values {
+        s += v * v;
+        n += 1;
+    }
+    if n == 0 { 0.0 } else { (s / n as f64).sqrt() }
+}
+
+/// (W a)ₖ for W given by its six components.
+fn w_times(w: &[f64; 6], a: DVec3) -> DVec3 {
+    let m = sym_matrix(w);
+    m * a
+}
+
+fn sym_matrix(w: &[f64; 6]) -> glam::DMat3 {
+    let [xx, yy, zz, xy, yz, xz] = *w;
+    glam::DMat3::from_cols(
+        DVec3::new(xx, xy, xz),
+        DVec3::new(xy, yy, yz),
+        DVec3::new(xz, yz, zz),
+    )
+}
+
+fn read<const N: usize>(x: &Vars, b: &Block, i: usize) -> [f64; N] {
+    let c = b.col(i, 0);
+    std::array::from_fn(|k| x.x[c + k])
+}
+
+/// Column of component `k` of element `i`.
+fn col(b: &Block, i: usize, k: usize) -> usize {
+    b.col(i, k)
+}
+
+impl Alignment {
+    fn vertex_sets(design: &DesignRef) -> (Vec<bool>, Vec<bool>) {
+        let mesh = design.mesh;
+        let supports = design.supports();
+        let aligned: Vec<bool> = (0..mesh.n_vertices())
+            .map(|v| is_aligned_vertex(mesh, supports, v))
+            .collect();
+        let airy = (0..mesh.n_vertices())
+            .map(|v| {
+                aligned[v]
+                    && mesh.vertex_normal(design.initial, v).z.abs() >= crate::measure::MIN_NORMAL_Z
+            })
+            .collect();
+        (aligned, airy)
+    }
+}
+
+impl Constraint for Alignment {
+    const NAME: &'static str = "alignment";
+    const DESCRIPTION: &'static str = "principal stress and principal curvature directions agree \
+         (thesis ch. 4); with equilibrium, on triangle meshes";
+    const METRICS: &'static [&'static str] = &[
+        "alignment_mean_deg",
+        "alignment_p95_deg",
+        "alignment_vertices",
+        "max_displacement_pct_of_span",
+        "alignment_dof",
+    ];
+
+    fn weight(&self) -> f64 {
+        self.weight
+    }
+
+    fn set_weight(&mut self, weight: f64) {
+        self.weight = weight;
+    }
+
+    fn variables(&self, design: &DesignRef, layout: &mut LayoutBuilder) {
+        let mesh = design.mesh;
+        let (nv, ne) = (mesh.n_vertices(), mesh.n_edges());
+        let l = design.length_scale;
+        let init = initial_products(mesh, design.initial);
+        let c_scale = rms(init.c.iter().map(|c| c.length())).max(1e-3);
+        let w_scale = rms(init.w_ops.iter().flat_map(|w| *w)).max(c_scale * l);
+        // Equilibrium declares the force densities first (it is registered first); alone (the
+        // finite-difference test), this term declares them itself.
+        let fd_scale = match layout.block(FORCE_DENSITIES) {
+            Some(b) => b.scale,
+            None => layout.add(FORCE_DENSITIES, ne, 1, 1.0).scale,
+        };
+        declare_face_normals(mesh, layout);
+        layout.add(EDGE_NORMALS, ne, 3, c_scale);
+        layout.add(SHAPE, nv, 6, w_scale);
+        layout.add(EIGENVALUES, nv, 2, w_scale);
+        layout.add(DIRECTIONS, nv, 6, 1.0);
+        layout.add(EDGE_FORCES, ne, 2, fd_scale * l);
+        layout.add(STRESS, nv, 3, fd_scale * l * l);
+        layout.add(AIRY, nv, 2, fd_scale * l * l);
+    }
+
+    fn check(&self, design: &DesignRef, _layout: &Layout) -> Result<(), String> {
+        if design.get::<Equilibrium>().is_none() {
+            return Err(
+                "needs `equilibrium` on the same design (its force densities define \
+                        the stress)"
+                    .into(),
+            );
+        }
+        if let Some(f) = (0..design.mesh.n_faces()).find(|&f| design.mesh.face_degree(f) != 3) {
+            return Err(format!(
+                "works on triangle meshes (the membrane model of §4.3.2); face {f} has {} \
+                 vertices",
+                design.mesh.face_degree(f)
+            ));
+        }
+        Ok(())
+    }
+
+    fn initialize(&self, design: &DesignRef, layout: &Layout, x: &mut [f64]) {
+        let mesh = design.mesh;
+        let p = design.initial;
+        init_face_normals(design, layout, x);
+        let init = initial_products(mesh, p);
+        let block = |name: &str| layout.block(name).expect("declared in variables");
+        let (cb, wb, lb, ab) = (
+            block(EDGE_NORMALS),
+            block(SHAPE),
+            block(EIGENVALUES),
+            block(DIRECTIONS),
+        );
+        for (e, c) in init.c.iter().enumerate() {
+            x[cb.col(e, 0)..cb.col(e, 0) + 3].copy_from_slice(&c.to_array());
+        }
+        for (v, w) in init.w_ops.iter().enumerate() {
+            x[wb.col(v, 0)..wb.col(v, 0) + 6].copy_from_slice(w);
+            // The tangent eigenpairs of W: the two eigenvectors least aligned with the normal.
+            let n = mesh.vertex_normal(p, v);
+            let (vals, vecs) = symmetric_eigen3(&sym_matrix(w));
+            let mut order = [0, 1, 2];
+            order.sort_by(|&i, &j| vecs[i].dot(n).abs().total_cmp(&vecs[j].dot(n).abs()));
+            for (k, &i) in order[..2].iter().enumerate() {
+                let a = (vecs[i] - n * vecs[i].dot(n)).normalize_or(vecs[i]);
+                x[lb.col(v, k)] = vals[i];
+                x[ab.col(v, 3 * k)..ab.col(v, 3 * k) + 3].copy_from_slice(&a.to_array());
+            }
+        }
+        // Force vectors, stress and the Airy product from the force densities as initialized.
+        let fb = block(FORCE_DENSITIES);
+        let (eb, sb, bb) = (block(EDGE_FORCES), block(STRESS), block(AIRY));
+        let w: Vec<f64> = x[fb.range()].to_vec();
+        for (e, &we) in w.iter().enumerate() {
+            let (a, b, _) = edge_frame(mesh, e);
+            let d = p[b] - p[a];
+            x[eb.col(e, 0)] = we * d.x;
+            x[eb.col(e, 1)] = we * d.y;
+        }
+        let s = nervi_equilibrium::stress_tensors(mesh, p, &w);
+        for (v, sv) in s.iter().enumerate() {
+            x[sb.col(v, 0)..sb.col(v, 0) + 3].copy_from_slice(sv);
+            let a2 = [x[ab.col(v, 3)], x[ab.col(v, 4)]];
+            x[bb.col(v, 0)] = sv[1] * a2[0] - sv[2] * a2[1];
+            x[bb.col(v, 1)] = -sv[2] * a2[0] + sv[0] * a2[1];
+        }
+    }
+
+    fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows) {
+        let mesh = design.mesh;
+        let inv_l = 1.0 / design.length_scale;
+        let (aligned, airy) = Self::vertex_sets(design);
+        let nb = x.block(FACE_NORMALS);
+        let cb = x.block(EDGE_NORMALS);
+        let wb = x.block(SHAPE);
+        let lb = x.block(EIGENVALUES);
+        let ab = x.block(DIRECTIONS);
+        let fb = x.block(FORCE_DENSITIES);
+        let eb = x.block(EDGE_FORCES);
+        let sb = x.block(STRESS);
+        let bb = x.block(AIRY);
+
+        // Triangle normals (planarity writes none for triangles).
+        out.par_fill(mesh.n_faces(), |f, out| {
+            push_face_plane_rows(x, nb, f, inv_l, out, mesh.face(f));
+        });
+
+        // Per edge: cₑ − n_l × n_r = 0 (interior edges) and f̄ₑ − wₑd̄ₑ = 0.
+        out.par_fill(mesh.n_edges(), |e, out| {
+            let (a, b, faces) = edge_frame(mesh, e);
+            if let Some((l, r)) = faces {
+                let (lc, rc) = (cols3(nb, l), cols3(nb, r));
+                let (nl, nr) = (x.vec3(nb, l), x.vec3(nb, r));
+                let c = x.vec3(cb, e);
+                let cross = nl.cross(nr);
+                let inv = 1.0 / cb.scale;
+                for k in 0..3 {
+                    let unit = DVec3::AXES[k];
+                    // ∂(u × v)ₖ/∂u = v × eₖ, ∂(u × v)ₖ/∂v = eₖ × u.
+                    let gl = nr.cross(unit) * -inv;
+                    let gr = unit.cross(nl) * -inv;
+                    let mut entries = vec![(col(cb, e, k), inv)];
+                    entries.extend((0..3).map(|j| (lc[j], gl[j])));
+                    entries.extend((0..3).map(|j| (rc[j], gr[j])));
+                    out.push(&entries, (c[k] - cross[k]) * inv);
+                }
+            }
+            if !(aligned[a] || aligned[b]) {
+                return;
+            }
+            let (pa, pb) = (x.position(a), x.position(b));
+            let d = pb - pa;
+            let w = x.x[fb.col(e, 0)];
+            let (ac, bc) = (x.position_cols(a), x.position_cols(b));
+            let inv = 1.0 / eb.scale;
+            for k in 0..2 {
+                let f = x.x[eb.col(e, k)];
+                out.push(
+                    &[
+                        (col(eb, e, k), inv),
+                        (fb.col(e, 0), -d[k] * inv),
+                        (bc[k], -w * inv),
+                        (ac[k], w * inv),
+                    ],
+                    (f - w * d[k]) * inv,
+                );
+            }
+        });
+
+        // Per aligned vertex.
+        out.par_fill(mesh.n_vertices(), |v, out| {
+            if !aligned[v] {
+                return;
+            }
+            let mut entries: Vec<(usize, f64)> = Vec::with_capacity(64);
+            let incident: Vec<usize> = mesh.vertex_edges(v);
+
+            // Wᵢ − Σₑ sym(cₑ dₑᵀ) = 0.
+            let w = read::<6>(x, wb, v);
+            let inv = 1.0 / wb.scale;
+            for (k, &pair) in SYM3.iter().enumerate() {
+                entries.clear();
+                entries.push((col(wb, v, k), inv));
+                let mut value = w[k];
+                for &e in &incident {
+                    let (a, b, faces) = edge_frame(mesh, e);
+                    if faces.is_none() {
+                        continue;
+                    }
+                    let c = x.vec3(cb, e);
+                    let d = x.position(b) - x.position(a);
+                    value -= sym_outer(c, d, pair);
+                    let (p0, p1) = pair;
+                    let (cc, ac, bc) = (cols3(cb, e), x.position_cols(a), x.position_cols(b));
+                    // ∂/∂c_p0 = ½d_p1, ∂/∂c_p1 = ½d_p0 (summing when p0 = p1); same for d.
+                    for (q, r) in [(p0, p1), (p1, p0)] {
+                        entries.push((cc[q], -0.5 * d[r] * inv));
+                        entries.push((bc[q], -0.5 * c[r] * inv));
+                        entries.push((ac[q], 0.5 * c[r] * inv));
+                    }
+                }
+                out.push(&entries, value * inv);
+            }
+
+            // S̄ᵢ − Σₑ sym(f̄ₑ d̄ₑᵀ) = 0.
+            let s = read::<3>(x, sb, v);
+            let inv = 1.0 / sb.scale;
+            for (k, (p0, p1)) in [(0, 0), (1, 1), (0, 1)].into_iter().enumerate() {
+                entries.clear();
+                entries.push((col(sb, v, k), inv));
+                let mut value = s[k];
+                for &e in &incident {
+                    let (a, b, _) = edge_frame(mesh, e);
+                    let f = [x.x[eb.col(e, 0)], x.x[eb.col(e, 1)]];
+                    let d = x.position(b) - x.position(a);
+                    value -= 0.5 * (f[p0] * d[p1] + f[p1] * d[p0]);
+                    let (ac, bc) = (x.position_cols(a), x.position_cols(b));
+                    for (q, r) in [(p0, p1), (p1, p0)] {
+                        entries.push((col(eb, e, q), -0.5 * d[r] * inv));
+                        entries.push((bc[q], -0.5 * f[r] * inv));
+                        entries.push((ac[q], 0.5 * f[r] * inv));
+                    }
+                }
+                out.push(&entries, value * inv);
+            }
+
+            // Wᵢaₖ − λₖaₖ = 0 and |aₖ|² − 1 = 0.
+            let wm = w_times;
+            let inv = 1.0 / wb.scale;
+            let dirs = [0, 1].map(|k| {
+                let c = ab.col(v, 3 * k);
+                (
+                    [c, c + 1, c + 2],
+                    DVec3::new(x.x[c], x.x[c + 1], x.x[c + 2]),
+                )
+            });
+            let m = sym_matrix(&w);
+            for (k, &(ac, a)) in dirs.iter().enumerate() {
+                let lambda = x.x[lb.col(v, k)];
+                let r = wm(&w, a) - lambda * a;
+                for row in 0..3 {
+                    entries.clear();
+                    // ∂(Wa)_row/∂W: the components of W in that row, times a.
+                    for (j, &(p0, p1)) in SYM3.iter().enumerate() {
+                        let g = if p0 == row && p1 == row {
+                            a[row]
+                        } else if p0 == row {
+                            a[p1]
+                        } else if p1 == row {
+                            a[p0]
+                        } else {
+                            continue;
+                        };
+                        entries.push((col(wb, v, j), g * inv));
+                    }
+                    let m_row = m.row(row);
+                    for j in 0..3 {
+                        let g = m_row[j] - if j == row { lambda } else { 0.0 };
+                        entries.push((ac[j], g * inv));
+                    }
+                    entries.push((lb.col(v, k), -a[row] * inv));
+                    out.push(&entries, r[row] * inv);
+                }
+                out.push(
+                    &[(ac[0], 2.0 * a.x), (ac[1], 2.0 * a.y), (ac[2], 2.0 * a.z)],
+                    a.length_squared() - 1.0,
+                );
+            }
+
+            // (a₁ + a₂)·n̂ᵢ = 0, n̂ᵢ the mean unknown normal of the faces at i.
+            let faces = mesh.vertex_faces(v);
+            let inv_f = 1.0 / faces.len().max(1) as f64;
+            let n_hat = faces.iter().map(|&f| x.vec3(nb, f)).sum::<DVec3>() * inv_f;
+            let sum_a = dirs[0].1 + dirs[1].1;
+            entries.clear();
+            for &(ac, _) in &dirs {
+                entries.extend((0..3).map(|j| (ac[j], n_hat[j])));
+            }
+            for &f in &faces {
+                let fc = cols3(nb, f);
+                entries.extend((0..3).map(|j| (fc[j], sum_a[j] * inv_f)));
+            }
+            out.push(&entries, sum_a.dot(n_hat));
+
+            if !airy[v] {
+                return;
+            }
+            // bᵢ − adj(S̄ᵢ)ā₂ = 0 and ā₁·bᵢ = 0.
+            let inv = 1.0 / bb.scale;
+            let b = read::<2>(x, bb, v);
+            let (a1c, a1) = dirs[0];
+            let (a2c, a2) = dirs[1];
+            let [s11, s22, s12] = s;
+            let sc = [col(sb, v, 0), col(sb, v, 1), col(sb, v, 2)];
+            out.push(
+                &[
+                    (col(bb, v, 0), inv),
+                    (sc[1], -a2.x * inv),
+                    (sc[2], a2.y * inv),
+                    (a2c[0], -s22 * inv),
+                    (a2c[1], s12 * inv),
+                ],
+                (b[0] - (s22 * a2.x - s12 * a2.y)) * inv,
+            );
+            out.push(
+                &[
+                    (col(bb, v, 1), inv),
+                    (sc[2], a2.x * inv),
+                    (sc[0], -a2.y * inv),
+                    (a2c[0], s12 * inv),
+                    (a2c[1], -s11 * inv),
+                ],
+                (b[1] - (-s12 * a2.x + s11 * a2.y)) * inv,
+            );
+            out.push(
+                &[
+                    (a1c[0], b[0] * inv),
+                    (a1c[1], b[1] * inv),
+                    (col(bb, v, 0), a1.x * inv),
+                    (col(bb, v, 1), a1.y * inv),
+                ],
+                (a1.x * b[0] + a1.y * b[1]) * inv,
+            );
+        });
+    }
+
+    fn metrics(&self, design: &DesignRef, x: &Vars, out: &mut Metrics) {
+        let mesh = design.mesh;
+        let p = x.positions();
+        let Some(fb) = x.layout.block(FORCE_DENSITIES) else {
+            return;
+        };
+        let w = &x.x[fb.range()];
+        let report = measure(mesh, &p, design.supports(), w);
+        out.push(
+            Self::NAME,
+            "alignment_mean_deg",
+            "mean misalignment (anisotropy-weighted)",
+            report.mean_deg,
+            "°",
+        );
+        out.push(
+            Self::NAME,
+            "alignment_p95_deg",
+            "95th percentile misalignment",
+            report.p95_deg,
+            "°",
+        );
+        out.push(
+            Self::NAME,
+            "alignment_vertices",
+            "vertices compared",
+            report.counted as f64,
+            "",
+        );
+        let (lo, hi) = nervi_core::mesh::bounding_box(design.initial);
+        let span = (hi.x - lo.x).max(hi.y - lo.y).max(f64::MIN_POSITIVE);
+        let moved = p
+            .iter()
+            .zip(design.initial)
+            .map(|(a, b)| a.distance(*b))
+            .fold(0.0, f64::max);
+        out.push(
+            Self::NAME,
+            "max_displacement_pct_of_span",
+            "max displacement (of the plan span)",
+            100.0 * moved / span,
+            "%",
+        );
+        out.push(
+            Self::NAME,
+            "alignment_dof",
+            "degrees of freedom (§4.4.1 count)",
+            dof_count(design) as f64,
+            "",
+        );
+    }
+}
+
+/// §4.4.1's count on this design: the main unknowns (free positions, force densities, S̄, W,
+/// λ, a at the aligned vertices) minus the constraints (equilibrium at the free vertices, the
+/// S̄ and W definitions, normalization and tangency); the auxiliary unknowns come with one
+/// equation each and do not change it. The alignment targets (6 eigen + 1 Airy per vertex)
+/// then take from this what they need; the rest is left to closeness and fairness.
+pub fn dof_count(design: &DesignRef) -> i64 {
+    let mesh = design.mesh;
+    let supports = design.supports();
+    let n = mesh.n_vertices() as i64;
+    let fixed = supports.map_or(0, |s| s.fixed().count()) as i64;
+    let supported = supports.map_or(0, |s| s.count(|k| k != Support::Free)) as i64;
+    let aligned = (0..mesh.n_vertices())
+        .filter(|&v| is_aligned_vertex(mesh, supports, v))
+        .count() as i64;
+    let unknowns = 3 * (n - fixed) + mesh.n_edges() as i64 + (3 + 6 + 2 + 6) * aligned;
+    let equations = 3 * (n - supported) + (3 + 6 + 2 + 1) * aligned;
+    unknowns - equations
+}
