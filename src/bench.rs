@@ -228,6 +228,7 @@ pub fn run_table(t: &GpTable, mut line: impl FnMut(Value)) -> Result<(), String>
 pub fn run_align(
     rings: usize,
     iterations: usize,
+    ordering: Ordering,
     mut line: impl FnMut(Value),
 ) -> Result<(), String> {
     if rings < 2 {
@@ -240,7 +241,8 @@ pub fn run_align(
     let vertices = data.positions.len();
     let constraints =
         crate::scene::parse_constraint_list("equilibrium,alignment,closeness,fairness", None)?;
-    let scene = Scene::from_mesh("bench", data, constraints)?;
+    let mut scene = Scene::from_mesh("bench", data, constraints)?;
+    scene.settings.ordering = ordering;
     let mut app = crate::headless_app();
     let world = app.world_mut();
     let e = scene.spawn(world);
@@ -267,6 +269,7 @@ pub fn run_align(
     line(json!({
         "summary": true,
         "vertices": vertices,
+        "ordering": format!("{ordering:?}"),
         "variables": s.variables,
         "rows": s.rows,
         "factor_nnz": s.factor_nnz,

@@ -109,8 +109,8 @@ enum Bench {
         /// Refactor every step instead of reusing the factor as a CG preconditioner.
         #[arg(long)]
         no_reuse: bool,
-        /// amd or nested_dissection.
-        #[arg(long, default_value = "amd")]
+        /// auto, amd or nested_dissection.
+        #[arg(long, default_value = "auto")]
         ordering: String,
         /// Instead of timings: the robustness table over sizes × noise × loads (planarity,
         /// equilibrium, fairness; steps to the thesis criteria, final values, seconds).
@@ -129,6 +129,9 @@ enum Bench {
         rings: usize,
         #[arg(long, default_value_t = 10)]
         iterations: usize,
+        /// auto, amd or nested_dissection.
+        #[arg(long, default_value = "auto")]
+        ordering: String,
     },
     /// Quad remeshing of the analytic 12 m × 8 m roof on N × 2N/3 cells (N = 122: 19,764 triangles).
     Remesh {
@@ -223,8 +226,15 @@ fn run(cli: Cli) -> Result<(), String> {
             run_gp(&b, |v| println!("{v}"))
         }
         Command::Bench {
-            what: Bench::Align { rings, iterations },
-        } => nervi::bench::run_align(rings, iterations, |v| println!("{v}")),
+            what:
+                Bench::Align {
+                    rings,
+                    iterations,
+                    ordering,
+                },
+        } => nervi::bench::run_align(rings, iterations, parse_ordering(&ordering)?, |v| {
+            println!("{v}")
+        }),
         Command::Bench {
             what: Bench::Remesh { grid, edge },
         } => {

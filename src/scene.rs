@@ -131,7 +131,7 @@ pub struct SolverSpec {
     pub tolerance: Option<f64>,
     pub step_tolerance: Option<f64>,
     pub reuse_factorization: Option<bool>,
-    /// "amd" or "nested_dissection".
+    /// "auto" (default), "amd" or "nested_dissection".
     pub ordering: Option<String>,
     /// Solve only the non-position unknowns (e.g. force densities of a given geometry).
     pub freeze_positions: Option<bool>,
@@ -554,9 +554,12 @@ fn settings(s: &SolverSpec) -> Result<SolverSettings, String> {
 
 pub fn parse_ordering(s: &str) -> Result<Ordering, String> {
     match s {
+        "auto" => Ok(Ordering::Auto),
         "amd" => Ok(Ordering::Amd),
         "nested_dissection" | "nd" => Ok(Ordering::NestedDissection),
-        _ => Err(format!("ordering `{s}`: expected amd or nested_dissection")),
+        _ => Err(format!(
+            "ordering `{s}`: expected auto, amd or nested_dissection"
+        )),
     }
 }
 

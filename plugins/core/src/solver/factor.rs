@@ -15,12 +15,20 @@ use faer::{Conj, MatMut, Par, Side};
 /// Fill-reducing ordering of the unknowns before factorization.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Ordering {
-    /// faer's approximate minimum degree.
+    /// Both analysed once per layout; nested dissection where its factor has at most
+    /// [`AUTO_ND_FILL`] of AMD's non-zeros, else AMD.
     #[default]
+    Auto,
+    /// faer's approximate minimum degree.
     Amd,
     /// METIS nested dissection (see `ordering.rs`).
     NestedDissection,
 }
+
+/// Nested dissection must save this much fill to be chosen by [`Ordering::Auto`]: on the
+/// quad-dome grids its factor is 0.84–0.99 of AMD's and the steps are no faster; on the
+/// alignment's wider rows it is 0.67 and the steps are 1.7× faster.
+pub const AUTO_ND_FILL: f64 = 0.75;
 
 /// A numeric Cholesky factor LLᵀ = P N Pᵀ of the normal matrix.
 pub(crate) struct Factor {
@@ -49,6 +57,13 @@ impl Factor {
         ordering: Ordering,
         parallel: bool,
     ) -> Result<Self, String> {
+        if ordering == Ordering::Auto {
+            let amd = Self::analyse(pattern, Ordering::Amd, parallel)?;
+            return match Self::analyse(pattern, Ordering::NestedDissection, parallel) {
+                Ok(nd) if (nd.nnz() as f64) <= AUTO_ND_FILL * amd.nnz() as f64 => Ok(nd),
+                _ => Ok(amd),
+            };
+        }
         let par = par(parallel);
         let n = pattern.n;
         // SAFETY-free: the pattern is built sorted, in bounds and without duplicates.
@@ -56,7 +71,7 @@ impl Factor {
             SymbolicSparseColMatRef::new_checked(n, n, &pattern.col_ptr, None, &pattern.row_idx);
         let perm;
         let ord = match ordering {
-            Ordering::Amd => SymmetricOrdering::Amd,
+            Ordering::Amd | Ordering::Auto => SymmetricOrdering::Amd,
             Ordering::NestedDissection => {
                 perm = super::ordering::nested_dissection(pattern)?;
                 SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(&perm.0, &perm.1, n))

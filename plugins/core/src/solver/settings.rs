@@ -68,7 +68,7 @@ impl Default for SolverSettings {
             reuse_factorization: true,
             cg_tolerance: 1e-7,
             cg_max_iterations: 12,
-            ordering: Ordering::Amd,
+            ordering: Ordering::Auto,
             parallel_factorization: false,
             freeze_positions: false,
             step_control: true,
