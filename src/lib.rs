@@ -3,6 +3,7 @@
 //! benchmarks behind the `nervi` binary.
 
 pub mod bench;
+pub mod pipeline_cmd;
 pub mod remesh_cmd;
 pub mod report;
 pub mod scene;

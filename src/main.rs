@@ -28,6 +28,12 @@ struct Cli {
     command: Command,
 }
 
+#[derive(Subcommand, Debug)]
+enum Pipeline {
+    /// Align stress and curvature (ch. 4), remesh along the aligned directions, post-optimize.
+    Align(nervi::pipeline_cmd::AlignPipelineArgs),
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Solve a scene (TOML) or a mesh (OBJ) headless and report the metrics.
@@ -87,6 +93,11 @@ enum Command {
     },
     /// Remesh a surface into quads along principal curvature (or a given) field.
     Remesh(nervi::remesh_cmd::RemeshArgs),
+    /// The thesis workflows end to end.
+    Pipeline {
+        #[command(subcommand)]
+        what: Pipeline,
+    },
     /// Benchmarks; each prints JSON lines.
     Bench {
         #[command(subcommand)]
@@ -187,6 +198,9 @@ fn run(cli: Cli) -> Result<(), String> {
             constraints,
             weights,
         ),
+        Command::Pipeline {
+            what: Pipeline::Align(args),
+        } => nervi::pipeline_cmd::run_align(args),
         Command::Bench {
             what:
                 Bench::Gp {

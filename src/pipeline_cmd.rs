@@ -1,0 +1,259 @@
+//! `nervi pipeline align`: the thesis workflow of §4.3.3 end to end.
+//!
+//! 1. Align: solve the input scene (a triangle mesh with `equilibrium` and `alignment`).
+//! 2. Remesh the aligned surface into quads along its aligned principal directions (the stress
+//!    direction at every compared vertex, weighted by the smaller of the two anisotropies).
+//! 3. Post-optimize the quad mesh (§4.5): planarity, equilibrium, fairness and closeness to the
+//!    aligned surface, supported boundary vertices gliding along the boundary (heights kept)
+//!    and corners fixed, the input's loads.
+//!
+//! Every stage's mesh, the post-optimization scene and `report.json` go to the output folder.
+
+use crate::report::metrics_table;
+use crate::scene::{LoadSpec, Scene, SceneFile, SupportSpec};
+use bevy_ecs::entity::Entity;
+use indicatif::{ProgressBar, ProgressStyle};
+use nervi_alignment::measure;
+use nervi_core::mesh::obj::write_obj;
+use nervi_core::mesh::{DVec3, MeshData};
+use nervi_core::prelude::*;
+use nervi_remesh::{Guide, RemeshSettings, remesh};
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(clap::Args, Debug)]
+pub struct AlignPipelineArgs {
+    /// A scene with a triangle mesh, `equilibrium` and `alignment`.
+    pub scene: PathBuf,
+    /// Target edge length of the quad mesh, m.
+    #[arg(long)]
+    pub edge: f64,
+    /// Folder for the stage meshes, the post-optimization scene and report.json.
+    #[arg(long)]
+    pub out_dir: PathBuf,
+    /// Alignment steps (default: the scene's `[solver] iterations`).
+    #[arg(long)]
+    pub iterations: Option<usize>,
+    /// Post-optimization steps.
+    #[arg(long, default_value_t = 10)]
+    pub post_iterations: usize,
+}
+
+/// One solve with a progress bar; the metrics after every step.
+fn solve_stage(
+    label: &str,
+    scene: &Scene,
+    iterations: usize,
+) -> Result<(bevy_app::App, Entity, SolverStats, Vec<Metrics>, f64), String> {
+    let mut app = crate::headless_app();
+    let world = app.world_mut();
+    let e = scene.spawn(world);
+    let bar = ProgressBar::new(iterations as u64);
+    bar.set_style(
+        ProgressStyle::with_template(&format!(
+            "{label:>8} {{bar:30}} {{pos}}/{{len}} steps  {{msg}}"
+        ))
+        .map_err(|e| e.to_string())?,
+    );
+    let start = Instant::now();
+    let mut per_step = Vec::new();
+    let result = nervi_core::solver::solve(world, e, iterations, |r, m| {
+        bar.set_position(r.iteration as u64);
+        bar.set_message(format!("merit {:.3e}", r.merit));
+        per_step.push(m.clone());
+    });
+    bar.finish_and_clear();
+    let stats = result.map_err(|e| format!("{label}: solver failed: {e}"))?;
+    Ok((app, e, stats, per_step, start.elapsed().as_secs_f64()))
+}
+
+fn positions(app: &bevy_app::App, e: Entity) -> Vec<DVec3> {
+    app.world()
+        .get::<Positions>(e)
+        .map(|p| p.0.clone())
+        .unwrap_or_default()
+}
+
+/// The per-step values of `keys` as arrays, for the report.
+fn trace(per_step: &[Metrics], keys: &[&str]) -> Value {
+    let mut o = serde_json::Map::new();
+    for k in keys {
+        o.insert(
+            k.to_string(),
+            json!(per_step.iter().map(|m| m.get(k)).collect::<Vec<_>>()),
+        );
+    }
+    Value::Object(o)
+}
+
+fn write_mesh(dir: &Path, name: &str, data: &MeshData) -> Result<PathBuf, String> {
+    let path = dir.join(name);
+    write_obj(&path, &data.mesh, &data.positions).map_err(|e| e.to_string())?;
+    Ok(path)
+}
+
+pub fn run_align(args: AlignPipelineArgs) -> Result<(), String> {
+    if !(args.edge > 0.0 && args.edge.is_finite()) {
+        return Err(format!("--edge {}: must be a positive length", args.edge));
+    }
+    let source = SceneFile::load(&args.scene).map_err(|e| e.to_string())?;
+    let scene = Scene::load(&args.scene).map_err(|e| e.to_string())?;
+    for needed in ["equilibrium", "alignment"] {
+        if !scene.constraints.iter().any(|(c, _)| c == needed) {
+            return Err(format!(
+                "{}: the pipeline needs `{needed}` in [constraints]",
+                args.scene.display()
+            ));
+        }
+    }
+    let dir = &args.out_dir;
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+
+    // 1. Align.
+    let iterations = args.iterations.unwrap_or(scene.settings.max_iterations);
+    let (app, e, stats, per_step, align_s) = solve_stage("align", &scene, iterations)?;
+    let metrics = app.world().get::<Metrics>(e).cloned().unwrap_or_default();
+    print!("1. alignment\n{}", metrics_table(&stats, &metrics));
+    let aligned = MeshData::new(
+        positions(&app, e),
+        &scene
+            .data
+            .mesh
+            .faces()
+            .map(<[usize]>::to_vec)
+            .collect::<Vec<_>>(),
+    )
+    .map_err(|e| e.to_string())?;
+    let w = nervi_equilibrium::force_densities(app.world(), e)
+        .ok_or("the alignment produced no force densities")?;
+    let report = measure(&aligned.mesh, &aligned.positions, Some(&scene.supports), &w);
+    write_mesh(dir, "aligned.obj", &aligned)?;
+    let align_json = json!({
+        "iterations": stats.iterations,
+        "seconds": align_s,
+        "metrics": metrics.0.iter().map(|m| (m.key.clone(), json!(m.value))).collect::<serde_json::Map<_, _>>(),
+        "trace": trace(&per_step, &["alignment_mean_deg", "alignment_p95_deg", "equilibrium_mean_pct", "max_displacement_pct_of_span"]),
+    });
+
+    // 2. Remesh along the aligned directions.
+    let mut directions = vec![DVec3::X; aligned.positions.len()];
+    let mut weights = vec![0.0; aligned.positions.len()];
+    for a in &report.vertices {
+        directions[a.vertex] = a.stress_direction;
+        weights[a.vertex] = a.stress_anisotropy.min(a.curvature_anisotropy);
+    }
+    let guide = Guide::VertexField {
+        directions,
+        weights,
+    };
+    let start = Instant::now();
+    let remeshed = remesh(
+        &aligned,
+        &guide,
+        &scene.supports.0,
+        &RemeshSettings::new(args.edge),
+    )
+    .map_err(|e| format!("remesh: {e}"))?;
+    let remesh_s = start.elapsed().as_secs_f64();
+    print!("2. remesh\n{}", remeshed.metrics);
+    write_mesh(dir, "remeshed.obj", &remeshed.data)?;
+
+    // 3. Post-optimize: a scene written next to the meshes, then solved as `nervi solve` would.
+    let post_scene = dir.join("post.toml");
+    let mut spec = SceneFile::default();
+    spec.mesh.file = Some("remeshed.obj".into());
+    spec.mesh.reference = Some("aligned.obj".into());
+    let (mut fixed, mut gliding_z) = (Vec::new(), Vec::new());
+    for (v, s) in remeshed.supports.iter().enumerate() {
+        match s {
+            Support::Free => {}
+            _ if remeshed.corner[v] => fixed.push(v),
+            _ => gliding_z.push(v),
+        }
+    }
+    spec.supports = SupportSpec {
+        boundary: Some("free".into()),
+        fixed,
+        gliding: Vec::new(),
+        gliding_z_fixed: gliding_z,
+        free: Vec::new(),
+    };
+    let out = &remeshed.data.positions;
+    let nearest = |x: DVec3| {
+        (0..out.len())
+            .min_by(|&a, &b| out[a].distance(x).total_cmp(&out[b].distance(x)))
+            .unwrap_or(0)
+    };
+    spec.loads = LoadSpec {
+        self_weight_kn_per_m: scene.loads.self_weight_kn_per_m,
+        area_kn_per_m2: scene.loads.area_kn_per_m2,
+        point_kn: scene
+            .loads
+            .point_kn
+            .iter()
+            .map(|&(v, kn)| (nearest(aligned.positions[v]), kn))
+            .collect(),
+    };
+    spec.constraints = [
+        ("planarity", 1.0),
+        ("equilibrium", 1.0),
+        ("fairness", 0.01),
+        ("closeness", 0.01),
+    ]
+    .into_iter()
+    .map(|(c, w)| (c.to_string(), w))
+    .collect();
+    if let Some(t) = source.tables.get("equilibrium") {
+        spec.tables.insert("equilibrium".into(), t.clone());
+    }
+    spec.solver.iterations = Some(args.post_iterations);
+    spec.save(
+        &post_scene,
+        &format!(
+            "Post-optimization of {} by `nervi pipeline align` (step 3 of thesis §4.3.3).",
+            args.scene.display()
+        ),
+    )?;
+    let post = Scene::load(&post_scene).map_err(|e| e.to_string())?;
+    let (app, e, stats, per_step, post_s) = solve_stage("post", &post, args.post_iterations)?;
+    let metrics = app.world().get::<Metrics>(e).cloned().unwrap_or_default();
+    print!("3. post-optimization\n{}", metrics_table(&stats, &metrics));
+    let post_mesh = MeshData {
+        mesh: post.data.mesh.clone(),
+        positions: positions(&app, e),
+    };
+    write_mesh(dir, "post.obj", &post_mesh)?;
+    let met_at = per_step
+        .iter()
+        .position(|m| {
+            m.get("planarity_max_pct").is_some_and(|p| p < 2.0)
+                && m.get("equilibrium_mean_pct").is_some_and(|q| q < 1.0)
+        })
+        .map(|i| i + 1);
+    let post_json = json!({
+        "iterations": stats.iterations,
+        "seconds": post_s,
+        "criteria_met_at_step": met_at,
+        "metrics": metrics.0.iter().map(|m| (m.key.clone(), json!(m.value))).collect::<serde_json::Map<_, _>>(),
+        "trace": trace(&per_step, &["planarity_max_pct", "equilibrium_mean_pct"]),
+    });
+    let report_json = json!({
+        "input": args.scene.display().to_string(),
+        "edge": args.edge,
+        "align": align_json,
+        "remesh": { "seconds": remesh_s, "metrics": crate::remesh_cmd::metrics_json(&remeshed.metrics) },
+        "post": post_json,
+        "criteria_met": met_at.is_some(),
+    });
+    let path = dir.join("report.json");
+    std::fs::write(&path, format!("{report_json:#}\n"))
+        .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+    match met_at {
+        Some(k) => println!(
+            "thesis criteria (max planarity < 2 %, mean equilibrium < 1 %) met at post-optimization step {k}"
+        ),
+        None => println!("thesis criteria not met in {} steps", args.post_iterations),
+    }
+    Ok(())
+}
