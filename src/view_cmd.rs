@@ -3,6 +3,7 @@
 //! cannot know: how files become designs (scene files, the plugin set) and the
 //! equilibrium-specific panels and overlays.
 
+use bevy_ecs::prelude::{Entity, World};
 use clap::Args;
 use nervi::scene::{Scene, parse_constraint_list};
 use nervi_core::mesh::DVec3;
@@ -52,7 +53,12 @@ pub fn run(args: ViewArgs) -> Result<(), String> {
     let design = load(&args.input)?;
     let config = ViewerConfig {
         loader: Some(DesignLoader(Arc::new(load))),
-        cross_fields: CrossFieldSources(vec![stress_directions(), curvature_directions()]),
+        cross_fields: CrossFieldSources(vec![
+            stress_directions(),
+            curvature_directions(),
+            aligned_stress_directions(),
+            aligned_curvature_directions(),
+        ]),
         screenshot: args.screenshot.map(|p| (p, args.frames)),
         play: args.play,
         window_size: args.size,
@@ -96,6 +102,51 @@ fn load(path: &Path) -> Result<LoadedDesign, String> {
     })
 }
 
+/// The two frames the alignment compares (its misalignment measure, from the positions and
+/// force densities), at the vertices it compares, scaled by the anisotropy: `stress` picks the
+/// principal stress frame on the surface, else the eq. 4.5 curvature frame.
+fn alignment_frame(world: &World, entity: Entity, stress: bool) -> Option<CrossField> {
+    world.get::<nervi_alignment::Alignment>(entity)?;
+    let mesh = world.get::<nervi_core::mesh::PolyMesh>(entity)?;
+    let p = &world.get::<nervi_core::schema::Positions>(entity)?.0;
+    let w = nervi_equilibrium::force_densities(world, entity)?;
+    let supports = world.get::<nervi_core::schema::Supports>(entity);
+    let report = nervi_alignment::measure(mesh, p, supports, &w);
+    let crosses = report
+        .vertices
+        .iter()
+        .map(|a| {
+            let n = mesh.vertex_normal(p, a.vertex);
+            let (d, aniso) = if stress {
+                (a.stress_direction, a.stress_anisotropy)
+            } else {
+                (a.curvature_direction, a.curvature_anisotropy)
+            };
+            let s = aniso.clamp(0.2, 1.0);
+            Cross {
+                at: p[a.vertex],
+                dirs: [d * s, n.cross(d) * s],
+            }
+        })
+        .collect();
+    Some(CrossField {
+        name: if stress {
+            "principal stress (surface)".into()
+        } else {
+            "principal curvature (eq. 4.5)".into()
+        },
+        crosses,
+    })
+}
+
+fn aligned_stress_directions() -> CrossFieldSource {
+    Arc::new(|world, entity| alignment_frame(world, entity, true))
+}
+
+fn aligned_curvature_directions() -> CrossFieldSource {
+    Arc::new(|world, entity| alignment_frame(world, entity, false))
+}
+
 /// Principal curvature directions from the design's `ShapeOperators` (a scene with
 /// `[analysis] curvature_radius`), scaled by |κ| over the 90th percentile of |κ| (at most 1),
 /// so that a few noisy vertices do not shrink every cross.
@@ -135,6 +186,10 @@ fn curvature_directions() -> CrossFieldSource {
 /// plan and scaled by |principal value| over the largest one.
 fn stress_directions() -> CrossFieldSource {
     Arc::new(|world, entity| {
+        // An aligned design shows the surface frames instead (see `alignment_frame`).
+        if world.get::<nervi_alignment::Alignment>(entity).is_some() {
+            return None;
+        }
         let stress = &world.get::<nervi_equilibrium::StressTensors>(entity)?.0;
         let max = stress
             .iter()

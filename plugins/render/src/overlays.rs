@@ -64,8 +64,13 @@ const HANDLE: Color = Color::srgb(1.0, 0.75, 0.0);
 const LOAD: Color = Color::srgb(0.45, 0.20, 0.65);
 const HOVER: Color = Color::srgb(0.0, 0.8, 0.9);
 // Crosses avoid the force colours (red/blue) they are drawn next to.
-const CROSS_FIRST: Color = Color::srgb(0.05, 0.40, 0.35);
-const CROSS_SECOND: Color = Color::srgb(0.55, 0.35, 0.05);
+/// Colours of the two directions of each cross field, by the field's place in the list (a
+/// design with stress and curvature crosses shows them side by side in different colours).
+const CROSS_COLORS: [[Color; 2]; 3] = [
+    [Color::srgb(0.05, 0.40, 0.35), Color::srgb(0.55, 0.35, 0.05)],
+    [Color::srgb(0.10, 0.20, 0.75), Color::srgb(0.45, 0.10, 0.65)],
+    [Color::srgb(0.70, 0.10, 0.10), Color::srgb(0.20, 0.20, 0.20)],
+];
 
 pub(crate) fn draw_overlays(
     mut gizmos: Gizmos,
@@ -131,10 +136,11 @@ pub(crate) fn draw_overlays(
         }
     }
     if settings.show_crosses {
-        for field in &snapshot.crosses {
+        for (k, field) in snapshot.crosses.iter().enumerate() {
+            let colors = CROSS_COLORS[k % CROSS_COLORS.len()];
             for c in &field.crosses {
                 let at = to_vec3(c.at);
-                for (d, color) in c.dirs.iter().zip([CROSS_FIRST, CROSS_SECOND]) {
+                for (d, &color) in c.dirs.iter().zip(&colors) {
                     let d = 0.4 * l * to_vec3(*d);
                     gizmos.line(at - d, at + d, color);
                 }
