@@ -4,6 +4,7 @@
 
 pub mod bench;
 pub mod pipeline_cmd;
+pub mod pipeline_plot;
 pub mod remesh_cmd;
 pub mod report;
 pub mod scene;

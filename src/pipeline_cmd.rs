@@ -7,7 +7,8 @@
 //!    aligned surface, supported boundary vertices gliding along the boundary (heights kept)
 //!    and corners fixed, the input's loads.
 //!
-//! Every stage's mesh, the post-optimization scene and `report.json` go to the output folder.
+//! Every stage's mesh, the post-optimization scene, `report.json` and `report.png` (the three
+//! stages in plan and the convergence plots) go to the output folder.
 
 use crate::report::metrics_table;
 use crate::scene::{LoadSpec, Scene, SceneFile, SupportSpec};
@@ -112,7 +113,8 @@ pub fn run_align(args: AlignPipelineArgs) -> Result<(), String> {
 
     // 1. Align.
     let iterations = args.iterations.unwrap_or(scene.settings.max_iterations);
-    let (app, e, stats, per_step, align_s) = solve_stage("align", &scene, iterations)?;
+    let (app, e, stats, align_steps, align_s) = solve_stage("align", &scene, iterations)?;
+    let per_step = &align_steps;
     let metrics = app.world().get::<Metrics>(e).cloned().unwrap_or_default();
     print!("1. alignment\n{}", metrics_table(&stats, &metrics));
     let aligned = MeshData::new(
@@ -133,7 +135,7 @@ pub fn run_align(args: AlignPipelineArgs) -> Result<(), String> {
         "iterations": stats.iterations,
         "seconds": align_s,
         "metrics": metrics.0.iter().map(|m| (m.key.clone(), json!(m.value))).collect::<serde_json::Map<_, _>>(),
-        "trace": trace(&per_step, &["alignment_mean_deg", "alignment_p95_deg", "equilibrium_mean_pct", "max_displacement_pct_of_span"]),
+        "trace": trace(per_step, &["alignment_mean_deg", "alignment_p95_deg", "equilibrium_mean_pct", "max_displacement_pct_of_span"]),
     });
 
     // 2. Remesh along the aligned directions.
@@ -246,6 +248,16 @@ pub fn run_align(args: AlignPipelineArgs) -> Result<(), String> {
         "post": post_json,
         "criteria_met": met_at.is_some(),
     });
+    crate::pipeline_plot::write_report_png(
+        &dir.join("report.png"),
+        [
+            ("1. aligned (plan)", &aligned),
+            ("2. remeshed", &remeshed.data),
+            ("3. post-optimized", &post_mesh),
+        ],
+        &align_steps,
+        &per_step,
+    )?;
     let path = dir.join("report.json");
     std::fs::write(&path, format!("{report_json:#}\n"))
         .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
