@@ -102,16 +102,13 @@ fn load(path: &Path) -> Result<LoadedDesign, String> {
     })
 }
 
-/// The two frames the alignment compares (its misalignment measure, from the positions and
-/// force densities), at the vertices it compares, scaled by the anisotropy: `stress` picks the
+/// The two frames the alignment compares (the design's `AlignmentFrames`, refreshed after
+/// every step), at the vertices it compares, scaled by the anisotropy: `stress` picks the
 /// principal stress frame on the surface, else the eq. 4.5 curvature frame.
 fn alignment_frame(world: &World, entity: Entity, stress: bool) -> Option<CrossField> {
-    world.get::<nervi_alignment::Alignment>(entity)?;
+    let report = &world.get::<nervi_alignment::AlignmentFrames>(entity)?.0;
     let mesh = world.get::<nervi_core::mesh::PolyMesh>(entity)?;
     let p = &world.get::<nervi_core::schema::Positions>(entity)?.0;
-    let w = nervi_equilibrium::force_densities(world, entity)?;
-    let supports = world.get::<nervi_core::schema::Supports>(entity);
-    let report = nervi_alignment::measure(mesh, p, supports, &w);
     let crosses = report
         .vertices
         .iter()

@@ -118,7 +118,13 @@ fn pipeline(name: &str, edge: &str) -> serde_json::Value {
         out.to_str().unwrap(),
     ]);
     assert_success(&run);
-    for f in ["aligned.obj", "remeshed.obj", "post.obj", "post.toml", "report.png"] {
+    for f in [
+        "aligned.obj",
+        "remeshed.obj",
+        "post.obj",
+        "post.toml",
+        "report.png",
+    ] {
         assert!(out.join(f).is_file(), "{name}: no {f}");
     }
     // The written post-optimization scene is a valid scene of the quad mesh.

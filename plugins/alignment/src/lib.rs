@@ -15,16 +15,59 @@ pub mod measure;
 pub use constraint::Alignment;
 pub use measure::{AlignmentReport, VertexAlignment, measure};
 
-use bevy_app::{App, Plugin};
+use bevy_app::{App, Plugin, PostUpdate};
+use bevy_ecs::prelude::*;
+use nervi_core::mesh::PolyMesh;
+use nervi_core::schema::{Positions, Supports};
 use nervi_core::solver::NerviAppExt;
+use nervi_equilibrium::ForceDensities;
 
-/// Registers [`Alignment`]. Add it after the equilibrium plugin: it reads the force densities
-/// the equilibrium declares and initializes.
+/// The design's two frames and their misalignment at the current positions and force
+/// densities (see [`measure`]), refreshed in `PostUpdate` when either changes: what the
+/// viewer draws.
+#[derive(Component, Debug, Clone, PartialEq, Default)]
+pub struct AlignmentFrames(pub AlignmentReport);
+
+/// Designs whose frames are out of date.
+type StaleFrames = (
+    With<Alignment>,
+    Or<(Changed<Positions>, Changed<ForceDensities>)>,
+);
+
+/// `PostUpdate` system: refreshes [`AlignmentFrames`] of the aligned designs that changed.
+pub fn update_alignment_frames(
+    mut commands: Commands,
+    stale: Query<
+        (
+            Entity,
+            &PolyMesh,
+            &Positions,
+            &ForceDensities,
+            Option<&Supports>,
+        ),
+        StaleFrames,
+    >,
+) {
+    for (e, mesh, p, w, supports) in &stale {
+        if p.0.len() != mesh.n_vertices() || w.0.len() != mesh.n_edges() {
+            commands.entity(e).remove::<AlignmentFrames>();
+            continue;
+        }
+        commands
+            .entity(e)
+            .insert(AlignmentFrames(measure(mesh, &p.0, supports, &w.0)));
+    }
+}
+
+/// Registers [`Alignment`] and the `PostUpdate` refresh of [`AlignmentFrames`]. Add it after
+/// the equilibrium plugin: it reads the force densities the equilibrium declares and
+/// initializes.
 pub struct NerviAlignmentPlugin;
 
 impl Plugin for NerviAlignmentPlugin {
     fn build(&self, app: &mut App) {
-        app.add_constraint::<Alignment>();
+        app.add_constraint::<Alignment>()
+            .add_systems(PostUpdate, update_alignment_frames);
     }
 }
 

@@ -158,6 +158,13 @@ fn a_misaligned_dome_ends_aligned() {
         metric(&app, e, "max_displacement_pct_of_span"),
         metric(&app, e, "equilibrium_mean_pct")
     );
+    // The PostUpdate component holds the measure of the final state.
+    let frames = &app.world().get::<AlignmentFrames>(e).expect("frames").0;
+    assert!(
+        (frames.mean_deg - mean).abs() < 1e-9,
+        "{} vs {mean}",
+        frames.mean_deg
+    );
     assert!(
         first.unwrap() > 10.0,
         "the input was aligned already: {first:?}°"
