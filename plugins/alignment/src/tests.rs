@@ -1,7 +1,6 @@
 use super::*;
 use crate::measure::principal_stress;
 use bevy_app::App;
-use bevy_ecs::prelude::*;
 use nervi_core::mesh::primitives::{disk, lift};
 use nervi_core::mesh::{DVec3, MeshData};
 use nervi_core::prelude::*;
