@@ -9,8 +9,8 @@ use nervi::scene::{Scene, parse_constraint_list};
 use nervi_core::mesh::DVec3;
 use nervi_core::mesh::obj::read_obj;
 use nervi_render::{
-    Cross, CrossField, CrossFieldSource, CrossFieldSources, DesignLoader, LoadedDesign,
-    ViewerConfig,
+    Cross, CrossField, CrossFieldSource, DesignLoader, FaceScalar, FaceScalarSource, LoadedDesign,
+    OverlaySources, ViewerConfig,
 };
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -31,6 +31,9 @@ pub struct ViewArgs {
     /// Window size in pixels, WIDTHxHEIGHT.
     #[arg(long, default_value = "1440x900", value_parser = parse_size)]
     pub size: (u32, u32),
+    /// Colour the faces by this face scalar instead of planarity (e.g. `misalignment`).
+    #[arg(long)]
+    pub faces: Option<String>,
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
@@ -53,15 +56,19 @@ pub fn run(args: ViewArgs) -> Result<(), String> {
     let design = load(&args.input)?;
     let config = ViewerConfig {
         loader: Some(DesignLoader(Arc::new(load))),
-        cross_fields: CrossFieldSources(vec![
-            stress_directions(),
-            curvature_directions(),
-            aligned_stress_directions(),
-            aligned_curvature_directions(),
-        ]),
+        overlays: OverlaySources {
+            faces: vec![misalignment_heat_map()],
+            crosses: vec![
+                stress_directions(),
+                curvature_directions(),
+                aligned_stress_directions(),
+                aligned_curvature_directions(),
+            ],
+        },
         screenshot: args.screenshot.map(|p| (p, args.frames)),
         play: args.play,
         window_size: args.size,
+        face_scalar: args.faces,
     };
     nervi_render::run_viewer(design, config)
 }
@@ -134,6 +141,39 @@ fn alignment_frame(world: &World, entity: Entity, stress: bool) -> Option<CrossF
         },
         crosses,
     })
+}
+
+/// Per face, the anisotropy-weighted mean misalignment (°) of its vertices that the alignment
+/// compares; white at 0°, red at 5°.
+fn misalignment_heat_map() -> FaceScalarSource {
+    let read = Arc::new(|world: &World, entity: Entity| {
+        let report = &world.get::<nervi_alignment::AlignmentFrames>(entity)?.0;
+        let mesh = world.get::<nervi_core::mesh::PolyMesh>(entity)?;
+        // (angle, weight) per vertex, weighted like `alignment_mean_deg`: where either frame
+        // is nearly isotropic its angle means little.
+        let mut angle = vec![(0.0, 0.0); mesh.n_vertices()];
+        for a in &report.vertices {
+            angle[a.vertex] = (a.angle_deg, a.stress_anisotropy * a.curvature_anisotropy);
+        }
+        let values = (0..mesh.n_faces())
+            .map(|f| {
+                let (sum, weight) = mesh.face(f).iter().fold((0.0, 0.0), |(s, w), &v| {
+                    (s + angle[v].0 * angle[v].1, w + angle[v].1)
+                });
+                if weight > 0.0 { sum / weight } else { 0.0 }
+            })
+            .collect();
+        Some(FaceScalar {
+            name: "misalignment".into(),
+            unit: "°".into(),
+            values,
+            full_scale: 5.0,
+        })
+    });
+    FaceScalarSource {
+        name: "misalignment".into(),
+        read,
+    }
 }
 
 fn aligned_stress_directions() -> CrossFieldSource {

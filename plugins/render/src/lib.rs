@@ -19,7 +19,9 @@ pub mod solver_host;
 pub mod undo;
 pub mod viewport;
 
-pub use overlays::{Cross, CrossField, CrossFieldSource, CrossFieldSources};
+pub use overlays::{
+    Cross, CrossField, CrossFieldSource, FaceScalar, FaceScalarSource, OverlaySources,
+};
 pub use solver_host::LoadedDesign;
 
 use bevy::prelude::*;
@@ -38,22 +40,25 @@ pub type LoadFn = dyn Fn(&Path) -> Result<LoadedDesign, String> + Send + Sync;
 /// How to run the viewer.
 pub struct ViewerConfig {
     pub loader: Option<DesignLoader>,
-    pub cross_fields: CrossFieldSources,
+    pub overlays: OverlaySources,
     /// Write a screenshot after this many frames and exit.
     pub screenshot: Option<(PathBuf, u32)>,
     /// Start with the solver running.
     pub play: bool,
     pub window_size: (u32, u32),
+    /// Start with the faces coloured by the face scalar of this name (if the design has it).
+    pub face_scalar: Option<String>,
 }
 
 impl Default for ViewerConfig {
     fn default() -> Self {
         Self {
             loader: None,
-            cross_fields: CrossFieldSources::default(),
+            overlays: OverlaySources::default(),
             screenshot: None,
             play: false,
             window_size: (1440, 900),
+            face_scalar: None,
         }
     }
 }
@@ -70,7 +75,7 @@ impl Plugin for NerviRenderPlugin {
             .init_resource::<viewport::LegendInfo>()
             .init_resource::<viewport::PanelWidth>()
             .init_resource::<overlays::Hover>()
-            .init_resource::<overlays::CrossFieldSources>()
+            .init_resource::<overlays::OverlaySources>()
             .init_resource::<interaction::Tool>()
             .init_resource::<interaction::Drag>()
             .init_resource::<panel::PanelState>()
@@ -98,10 +103,23 @@ impl Plugin for NerviRenderPlugin {
 /// is written).
 pub fn run_viewer(design: LoadedDesign, config: ViewerConfig) -> Result<(), String> {
     let title = format!("Nervi — {}", design.label);
-    let (host, mut edits, snapshot) = solver_host::host_design(design, &config.cross_fields)?;
+    let (host, mut edits, snapshot) = solver_host::host_design(design, &config.overlays)?;
     edits.dirty = Default::default();
     let mut host = host;
     host.running = config.play;
+    let face_scalar = match config.face_scalar.as_deref() {
+        None | Some("planarity") => None,
+        Some(name) => {
+            let sources = &config.overlays.faces;
+            let known: Vec<&str> = sources.iter().map(|s| s.name.as_str()).collect();
+            Some(known.iter().position(|&s| s == name).ok_or_else(|| {
+                format!(
+                    "--faces {name}: no such face colouring (the viewer has: planarity{})",
+                    known.iter().map(|k| format!(", {k}")).collect::<String>()
+                )
+            })?)
+        }
+    };
     let mut app = App::new();
     let (w, h) = config.window_size;
     app.add_plugins(
@@ -123,7 +141,11 @@ pub fn run_viewer(design: LoadedDesign, config: ViewerConfig) -> Result<(), Stri
     )
     .add_plugins(EguiPlugin::default())
     .add_plugins(NerviRenderPlugin)
-    .insert_resource(config.cross_fields)
+    .insert_resource(config.overlays)
+    .insert_resource(viewport::ViewSettings {
+        face_scalar,
+        ..Default::default()
+    })
     .insert_resource(host)
     .insert_resource(edits)
     .insert_resource(snapshot)

@@ -1,6 +1,6 @@
 //! Line overlays drawn with gizmos every frame: ground grid, support and handle glyphs,
 //! point-load arrows, the hovered vertex, and per-vertex direction crosses (principal stress or
-//! curvature directions) from whichever [`CrossFieldSources`] the application registers.
+//! curvature directions) from whichever [`OverlaySources`] the application registers.
 
 use crate::mesh_build::to_vec3;
 use crate::solver_host::{Edits, Snapshot};
@@ -28,10 +28,34 @@ pub struct CrossField {
 /// Reads a cross field from the solver world; `None` when the design has no such data.
 pub type CrossFieldSource = Arc<dyn Fn(&World, Entity) -> Option<CrossField> + Send + Sync>;
 
-/// Registered cross-field readers (none in the base viewer: no plugin produces principal
-/// frames yet; `nervi_alignment` or the equilibrium stress estimate can add theirs).
+/// One value per face to colour the faces with instead of the planarity error (e.g. the
+/// misalignment of stress and curvature), white at 0, red at `full_scale`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FaceScalar {
+    pub name: String,
+    pub unit: String,
+    pub values: Vec<f64>,
+    pub full_scale: f64,
+}
+
+/// A named face colouring: reads its values from the solver world (`None` when the design
+/// has no such data, e.g. before its first step).
+#[derive(Clone)]
+pub struct FaceScalarSource {
+    pub name: String,
+    pub read: FaceScalarReader,
+}
+
+/// Reads a face scalar of the design `Entity` from the solver world.
+pub type FaceScalarReader = Arc<dyn Fn(&World, Entity) -> Option<FaceScalar> + Send + Sync>;
+
+/// What the application registers for the overlays to read from the solver world: cross
+/// fields (principal stress or curvature directions) and face colourings.
 #[derive(Resource, Default, Clone)]
-pub struct CrossFieldSources(pub Vec<CrossFieldSource>);
+pub struct OverlaySources {
+    pub crosses: Vec<CrossFieldSource>,
+    pub faces: Vec<FaceScalarSource>,
+}
 
 /// Vertex under the cursor, if any.
 #[derive(Resource, Debug, Default, Clone, Copy)]

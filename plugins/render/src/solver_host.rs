@@ -8,7 +8,7 @@
 //! the UI never waits for the solver.
 
 use crate::design_state::{self, Dirty, EditableState, TermSetting};
-use crate::overlays::{CrossField, CrossFieldSources};
+use crate::overlays::{CrossField, FaceScalar, OverlaySources};
 use crate::undo::UndoStack;
 use bevy::prelude::*;
 use bevy::tasks::{AsyncComputeTaskPool, Task, futures::check_ready};
@@ -39,6 +39,8 @@ pub struct Snapshot {
     pub force_densities: Option<Vec<f64>>,
     /// Direction crosses from the registered sources that have data.
     pub crosses: Vec<CrossField>,
+    /// Face colourings, one per registered source (`None` where it has no data now).
+    pub face_scalars: Vec<Option<FaceScalar>>,
 }
 
 impl Snapshot {
@@ -47,7 +49,7 @@ impl Snapshot {
         entity: Entity,
         label: &str,
         revision: u64,
-        sources: &CrossFieldSources,
+        sources: &OverlaySources,
     ) -> Option<Self> {
         let e = world.get_entity(entity).ok()?;
         let mesh = e.get::<PolyMesh>()?.clone();
@@ -60,7 +62,16 @@ impl Snapshot {
             metrics: e.get::<Metrics>().cloned().unwrap_or_default(),
             stats: e.get::<SolverStats>().cloned().unwrap_or_default(),
             force_densities,
-            crosses: sources.0.iter().filter_map(|s| s(world, entity)).collect(),
+            crosses: sources
+                .crosses
+                .iter()
+                .filter_map(|s| s(world, entity))
+                .collect(),
+            face_scalars: sources
+                .faces
+                .iter()
+                .map(|s| (s.read)(world, entity).filter(|f| f.values.len() == mesh.n_faces()))
+                .collect(),
             mesh: Arc::new(mesh),
         })
     }
@@ -171,7 +182,7 @@ impl SolverHost {
 /// Prepares a loaded design and builds the resources that hold it.
 pub fn host_design(
     mut design: LoadedDesign,
-    sources: &CrossFieldSources,
+    sources: &OverlaySources,
 ) -> Result<(SolverHost, Edits, Snapshot), String> {
     let (world, e) = (&mut design.world, design.entity);
     // Closeness falls back to the solver state's initial shape, which restarts with support
@@ -211,7 +222,7 @@ pub fn host_design(
 pub fn replace_design(
     commands: &mut Commands,
     design: LoadedDesign,
-    sources: &CrossFieldSources,
+    sources: &OverlaySources,
 ) -> Result<(), String> {
     let (host, edits, snapshot) = host_design(design, sources)?;
     commands.insert_resource(host);
@@ -239,7 +250,7 @@ pub(crate) fn drive_solver(
     mut host: ResMut<SolverHost>,
     mut edits: ResMut<Edits>,
     mut snapshot: ResMut<Snapshot>,
-    sources: Res<CrossFieldSources>,
+    sources: Res<OverlaySources>,
 ) {
     let mut changed = false;
     if let Some(task) = host.task.as_mut()

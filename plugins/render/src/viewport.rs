@@ -26,6 +26,9 @@ pub struct ViewSettings {
     pub show_glyphs: bool,
     pub show_loads: bool,
     pub show_crosses: bool,
+    /// Face colouring: `None` the planarity error, `Some(k)` the k-th face scalar of the
+    /// snapshot (falls back to planarity when the design has none).
+    pub face_scalar: Option<usize>,
 }
 
 impl Default for ViewSettings {
@@ -38,6 +41,7 @@ impl Default for ViewSettings {
             show_glyphs: true,
             show_loads: true,
             show_crosses: true,
+            face_scalar: None,
         }
     }
 }
@@ -196,7 +200,16 @@ pub(crate) fn update_design_meshes(
         })
         .collect();
     let scale = settings.planarity_scale_pct;
-    let faces = face_buffers(mesh, p, |f| colormap::planarity_color(errors[f], scale));
+    let faces = match settings
+        .face_scalar
+        .and_then(|k| snapshot.face_scalars.get(k))
+        .and_then(Option::as_ref)
+    {
+        Some(s) => face_buffers(mesh, p, |f| {
+            colormap::planarity_color(s.values[f], s.full_scale)
+        }),
+        None => face_buffers(mesh, p, |f| colormap::planarity_color(errors[f], scale)),
+    };
     let mean_edge = mean_edge_length(&snapshot);
     let forces = snapshot.axial_forces();
     let fmax = forces.as_deref().map(colormap::max_abs);

@@ -7,7 +7,7 @@ mod report;
 use crate::DesignLoader;
 use crate::camera::FrameRequest;
 use crate::interaction::Tool;
-use crate::overlays::CrossFieldSources;
+use crate::overlays::OverlaySources;
 use crate::solver_host::{self, Edits, Snapshot, SolverHost};
 use crate::viewport::{LegendInfo, PanelWidth, ViewSettings};
 use bevy::prelude::*;
@@ -35,7 +35,7 @@ pub(crate) struct PanelParams<'w> {
     width: ResMut<'w, PanelWidth>,
     frame: ResMut<'w, FrameRequest>,
     loader: Option<Res<'w, DesignLoader>>,
-    sources: Res<'w, CrossFieldSources>,
+    sources: Res<'w, OverlaySources>,
 }
 
 pub(crate) fn side_panel(mut contexts: EguiContexts, mut p: PanelParams, mut commands: Commands) {
@@ -60,7 +60,7 @@ pub(crate) fn side_panel(mut contexts: EguiContexts, mut p: PanelParams, mut com
                 edit::terms(ui, &mut p.edits);
                 edit::loads(ui, &mut p.edits);
                 edit::solver(ui, &mut p.edits);
-                report::display(ui, &mut p.view, &p.legend);
+                report::display(ui, &mut p.view, &p.legend, &p.snapshot.face_scalars);
                 report::metrics(ui, &p.snapshot);
                 report::convergence(ui, &p.snapshot);
             });

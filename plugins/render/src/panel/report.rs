@@ -38,7 +38,12 @@ fn legend_bar(ui: &mut egui::Ui, stops: &[(f64, Rgb)], label: impl Fn(f64) -> St
     });
 }
 
-pub(super) fn display(ui: &mut egui::Ui, view: &mut ViewSettings, legend: &LegendInfo) {
+pub(super) fn display(
+    ui: &mut egui::Ui,
+    view: &mut ViewSettings,
+    legend: &LegendInfo,
+    face_scalars: &[Option<crate::overlays::FaceScalar>],
+) {
     egui::CollapsingHeader::new("Display")
         .default_open(true)
         .show(ui, |ui| {
@@ -50,21 +55,49 @@ pub(super) fn display(ui: &mut egui::Ui, view: &mut ViewSettings, legend: &Legen
                 ui.checkbox(&mut view.show_grid, "grid");
                 ui.checkbox(&mut view.show_crosses, "directions");
             });
-            ui.label(format!(
-                "Faces: planarity error (max now {:.2} %)",
-                legend.planarity_max_pct
-            ));
-            let scale = view.planarity_scale_pct;
-            legend_bar(
-                ui,
-                &colormap::legend_stops(0.0, scale, 16, |v| colormap::planarity_color(v, scale)),
-                |v| format!("{v:.2} %"),
-            );
-            ui.add(
-                egui::Slider::new(&mut view.planarity_scale_pct, 0.05..=20.0)
-                    .logarithmic(true)
-                    .text("% = red"),
-            );
+            if face_scalars.iter().any(Option::is_some) {
+                ui.horizontal_wrapped(|ui| {
+                    ui.label("Faces:");
+                    ui.radio_value(&mut view.face_scalar, None, "planarity");
+                    for (k, s) in face_scalars.iter().enumerate() {
+                        if let Some(s) = s {
+                            ui.radio_value(&mut view.face_scalar, Some(k), s.name.as_str());
+                        }
+                    }
+                });
+            }
+            if let Some(s) = view
+                .face_scalar
+                .and_then(|k| face_scalars.get(k))
+                .and_then(Option::as_ref)
+            {
+                let max = s.values.iter().copied().fold(0.0, f64::max);
+                ui.label(format!("Faces: {} (max now {max:.2} {})", s.name, s.unit));
+                let full = s.full_scale;
+                legend_bar(
+                    ui,
+                    &colormap::legend_stops(0.0, full, 16, |v| colormap::planarity_color(v, full)),
+                    |v| format!("{v:.2} {}", s.unit),
+                );
+            } else {
+                ui.label(format!(
+                    "Faces: planarity error (max now {:.2} %)",
+                    legend.planarity_max_pct
+                ));
+                let scale = view.planarity_scale_pct;
+                legend_bar(
+                    ui,
+                    &colormap::legend_stops(0.0, scale, 16, |v| {
+                        colormap::planarity_color(v, scale)
+                    }),
+                    |v| format!("{v:.2} %"),
+                );
+                ui.add(
+                    egui::Slider::new(&mut view.planarity_scale_pct, 0.05..=20.0)
+                        .logarithmic(true)
+                        .text("% = red"),
+                );
+            }
             match legend.force_max_kn {
                 Some(m) => {
                     ui.label("Beams: axial force (blue tension, red compression)");
