@@ -69,13 +69,6 @@ fn solve_stage(
     Ok((app, e, stats, per_step, start.elapsed().as_secs_f64()))
 }
 
-fn positions(app: &bevy_app::App, e: Entity) -> Vec<DVec3> {
-    app.world()
-        .get::<Positions>(e)
-        .map(|p| p.0.clone())
-        .unwrap_or_default()
-}
-
 /// The per-step values of `keys` as arrays, for the report.
 fn trace(per_step: &[Metrics], keys: &[&str]) -> Value {
     let mut o = serde_json::Map::new();
@@ -117,16 +110,7 @@ pub fn run_align(args: AlignPipelineArgs) -> Result<(), String> {
     let per_step = &align_steps;
     let metrics = app.world().get::<Metrics>(e).cloned().unwrap_or_default();
     print!("1. alignment\n{}", metrics_table(&stats, &metrics));
-    let aligned = MeshData::new(
-        positions(&app, e),
-        &scene
-            .data
-            .mesh
-            .faces()
-            .map(<[usize]>::to_vec)
-            .collect::<Vec<_>>(),
-    )
-    .map_err(|e| e.to_string())?;
+    let aligned = scene.solved_data(app.world(), e)?;
     let w = nervi_equilibrium::force_densities(app.world(), e)
         .ok_or("the alignment produced no force densities")?;
     let report = measure(&aligned.mesh, &aligned.positions, Some(&scene.supports), &w);
@@ -221,10 +205,7 @@ pub fn run_align(args: AlignPipelineArgs) -> Result<(), String> {
     let (app, e, stats, per_step, post_s) = solve_stage("post", &post, args.post_iterations)?;
     let metrics = app.world().get::<Metrics>(e).cloned().unwrap_or_default();
     print!("3. post-optimization\n{}", metrics_table(&stats, &metrics));
-    let post_mesh = MeshData {
-        mesh: post.data.mesh.clone(),
-        positions: positions(&app, e),
-    };
+    let post_mesh = post.solved_data(app.world(), e)?;
     write_mesh(dir, "post.obj", &post_mesh)?;
     let met_at = per_step
         .iter()

@@ -247,21 +247,7 @@ fn stress_guide(path: &Path) -> Result<(MeshData, Guide, Vec<Support>), String> 
         .map_err(|e| format!("solver failed: {e}"))?;
     let out =
         nervi_equilibrium::outputs(world, e).ok_or("the solve produced no force densities")?;
-    let positions = world
-        .get::<nervi_core::schema::Positions>(e)
-        .ok_or("the design lost its positions")?
-        .0
-        .clone();
-    let data = MeshData::new(
-        positions,
-        &scene
-            .data
-            .mesh
-            .faces()
-            .map(<[usize]>::to_vec)
-            .collect::<Vec<_>>(),
-    )
-    .map_err(|e| e.to_string())?;
+    let data = scene.solved_data(world, e)?;
     let (mut directions, mut principal) = (Vec::new(), Vec::new());
     for (v, s) in out.stress.iter().enumerate() {
         let n = data.mesh.vertex_normal(&data.positions, v);

@@ -358,6 +358,17 @@ impl Scene {
         })
     }
 
+    /// The scene's mesh at the current positions of its `design` (after a solve).
+    pub fn solved_data(&self, world: &World, design: Entity) -> Result<MeshData, String> {
+        let p = world
+            .get::<Positions>(design)
+            .ok_or("the design lost its positions")?;
+        Ok(MeshData {
+            mesh: self.data.mesh.clone(),
+            positions: p.0.clone(),
+        })
+    }
+
     /// Whether the scene solves for equilibrium.
     pub fn has_equilibrium(&self) -> bool {
         self.constraints.iter().any(|(c, _)| c == "equilibrium")

@@ -5,14 +5,7 @@
 mod common;
 use common::*;
 use nervi_core::mesh::primitives::{disk, lift, quad_grid, triangulate_quads};
-use nervi_core::mesh::{DVec3, MeshData, format_obj};
-use std::path::Path;
-
-fn obj_text(header: &str, d: &MeshData) -> String {
-    let mut s: String = header.lines().map(|l| format!("# {l}\n")).collect();
-    s.push_str(&format_obj(&d.mesh, &d.positions));
-    s
-}
+use nervi_core::mesh::{DVec3, MeshData};
 
 /// Elliptic plan 24 m × 16 m (the unit disk scaled), 16 rings of 48 vertices (769), a twisted
 /// elliptic paraboloid of rise 4 m: curvature and stress directions start apart.
@@ -89,19 +82,7 @@ fn bundled_meshes() -> Vec<(&'static str, String)> {
 
 #[test]
 fn bundled_meshes_match_their_generators() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let write = std::env::var_os("NERVI_WRITE_MESHES").is_some();
-    for (path, text) in bundled_meshes() {
-        let file = root.join(path);
-        if write {
-            std::fs::write(&file, &text).unwrap();
-        }
-        let committed = std::fs::read_to_string(&file).unwrap_or_default();
-        assert!(
-            committed == text,
-            "{path} differs from its generator (NERVI_WRITE_MESHES=1)"
-        );
-    }
+    check_bundled(bundled_meshes());
 }
 
 /// Runs `nervi pipeline align` on a bundled roof; returns report.json.

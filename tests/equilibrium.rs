@@ -7,8 +7,8 @@
 
 mod common;
 use common::*;
+use nervi_core::mesh::MeshData;
 use nervi_core::mesh::primitives::{add_noise, lift, quad_grid, translational_dome_height};
-use nervi_core::mesh::{MeshData, format_obj};
 use std::path::{Path, PathBuf};
 
 // ---------------------------------------------------------------------------------------------
@@ -84,12 +84,6 @@ fn saddle_mesh() -> MeshData {
     perturbed(d, 0.04, 23, |v| !m.is_boundary_vertex(v))
 }
 
-fn obj_text(header: &str, d: &MeshData) -> String {
-    let mut s: String = header.lines().map(|l| format!("# {l}\n")).collect();
-    s.push_str(&format_obj(&d.mesh, &d.positions));
-    s
-}
-
 fn bundled_meshes() -> Vec<(&'static str, String)> {
     vec![
         (
@@ -121,19 +115,7 @@ fn bundled_meshes() -> Vec<(&'static str, String)> {
 
 #[test]
 fn bundled_meshes_match_their_generators() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let write = std::env::var_os("NERVI_WRITE_MESHES").is_some();
-    for (path, text) in bundled_meshes() {
-        let file = root.join(path);
-        if write {
-            std::fs::write(&file, &text).unwrap();
-        }
-        let committed = std::fs::read_to_string(&file).unwrap_or_default();
-        assert!(
-            committed == text,
-            "{path} differs from its generator (NERVI_WRITE_MESHES=1)"
-        );
-    }
+    check_bundled(bundled_meshes());
 }
 
 // ---------------------------------------------------------------------------------------------

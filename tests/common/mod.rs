@@ -42,3 +42,28 @@ pub fn assert_one_line_error(out: &Output, needle: &str) {
     assert!(err.contains(needle), "expected `{needle}` in: {err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+/// A bundled OBJ's text: `header` as comment lines, then the mesh.
+pub fn obj_text(header: &str, d: &nervi_core::mesh::MeshData) -> String {
+    let mut s: String = header.lines().map(|l| format!("# {l}\n")).collect();
+    s.push_str(&nervi_core::mesh::format_obj(&d.mesh, &d.positions));
+    s
+}
+
+/// Each bundled file (path from the package root, text) equals what its generator writes;
+/// with `NERVI_WRITE_MESHES=1` the files are rewritten first.
+pub fn check_bundled(files: Vec<(&str, String)>) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let write = std::env::var_os("NERVI_WRITE_MESHES").is_some();
+    for (path, text) in files {
+        let file = root.join(path);
+        if write {
+            std::fs::write(&file, &text).unwrap();
+        }
+        let committed = std::fs::read_to_string(&file).unwrap_or_default();
+        assert!(
+            committed == text,
+            "{path} differs from its generator (NERVI_WRITE_MESHES=1)"
+        );
+    }
+}
