@@ -17,10 +17,13 @@
 //! divided by the scale of the block it defines, so that weight 1 is "as important as the
 //! others" at any size and load.
 
-use crate::measure::{SYM3, edge_frame, is_aligned_vertex, measure, sym_outer};
+use crate::measure::{
+    SYM3, edge_frame, edge_normal_products, is_aligned_vertex, measure, shape_operator_components,
+    sym_matrix, sym_outer,
+};
 use bevy_ecs::prelude::*;
 use nervi_core::curvature::symmetric_eigen3;
-use nervi_core::mesh::{DVec3, PolyMesh};
+use nervi_core::mesh::DVec3;
 use nervi_core::prelude::*;
 use nervi_core::solver::{Block, cols3};
 use nervi_equilibrium::{Equilibrium, FORCE_DENSITIES};
@@ -47,30 +50,6 @@ impl Default for Alignment {
     }
 }
 
-/// The design's initial shape quantities the block scales come from.
-struct Initial {
-    c: Vec<DVec3>,
-    w_ops: Vec<[f64; 6]>,
-}
-
-fn initial_products(mesh: &PolyMesh, p: &[DVec3]) -> Initial {
-    let mut c = vec![DVec3::ZERO; mesh.n_edges()];
-    let mut w_ops = vec![[0.0; 6]; mesh.n_vertices()];
-    for (e, ce) in c.iter_mut().enumerate() {
-        let (a, b, Some((l, r))) = edge_frame(mesh, e) else {
-            continue;
-        };
-        *ce = mesh.face_normal(p, l).cross(mesh.face_normal(p, r));
-        let d = p[b] - p[a];
-        for (k, &pair) in SYM3.iter().enumerate() {
-            let m = sym_outer(*ce, d, pair);
-            w_ops[a][k] += m;
-            w_ops[b][k] += m;
-        }
-    }
-    Initial { c, w_ops }
-}
-
 fn rms(values: impl Iterator<Item = f64>) -> f64 {
     let (mut s, mut n) = (0.0, 0usize);
     for v in values {
@@ -80,29 +59,9 @@ fn rms(values: impl Iterator<Item = f64>) -> f64 {
     if n == 0 { 0.0 } else { (s / n as f64).sqrt() }
 }
 
-/// (W a)ₖ for W given by its six components.
-fn w_times(w: &[f64; 6], a: DVec3) -> DVec3 {
-    let m = sym_matrix(w);
-    m * a
-}
-
-fn sym_matrix(w: &[f64; 6]) -> glam::DMat3 {
-    let [xx, yy, zz, xy, yz, xz] = *w;
-    glam::DMat3::from_cols(
-        DVec3::new(xx, xy, xz),
-        DVec3::new(xy, yy, yz),
-        DVec3::new(xz, yz, zz),
-    )
-}
-
 fn read<const N: usize>(x: &Vars, b: &Block, i: usize) -> [f64; N] {
     let c = b.col(i, 0);
     std::array::from_fn(|k| x.x[c + k])
-}
-
-/// Column of component `k` of element `i`.
-fn col(b: &Block, i: usize, k: usize) -> usize {
-    b.col(i, k)
 }
 
 impl Alignment {
@@ -146,9 +105,10 @@ impl Constraint for Alignment {
         let mesh = design.mesh;
         let (nv, ne) = (mesh.n_vertices(), mesh.n_edges());
         let l = design.length_scale;
-        let init = initial_products(mesh, design.initial);
-        let c_scale = rms(init.c.iter().map(|c| c.length())).max(1e-3);
-        let w_scale = rms(init.w_ops.iter().flat_map(|w| *w)).max(c_scale * l);
+        let c = edge_normal_products(mesh, design.initial);
+        let w_ops = shape_operator_components(mesh, design.initial, &c);
+        let c_scale = rms(c.iter().map(|c| c.length())).max(1e-3);
+        let w_scale = rms(w_ops.iter().flat_map(|w| *w)).max(c_scale * l);
         // Equilibrium declares the force densities first (it is registered first); alone (the
         // finite-difference test), this term declares them itself.
         let fd_scale = match layout.block(FORCE_DENSITIES) {
@@ -187,7 +147,8 @@ impl Constraint for Alignment {
         let mesh = design.mesh;
         let p = design.initial;
         init_face_normals(design, layout, x);
-        let init = initial_products(mesh, p);
+        let c = edge_normal_products(mesh, p);
+        let w_ops = shape_operator_components(mesh, p, &c);
         let block = |name: &str| layout.block(name).expect("declared in variables");
         let (cb, wb, lb, ab) = (
             block(EDGE_NORMALS),
@@ -195,10 +156,10 @@ impl Constraint for Alignment {
             block(EIGENVALUES),
             block(DIRECTIONS),
         );
-        for (e, c) in init.c.iter().enumerate() {
+        for (e, c) in c.iter().enumerate() {
             x[cb.col(e, 0)..cb.col(e, 0) + 3].copy_from_slice(&c.to_array());
         }
-        for (v, w) in init.w_ops.iter().enumerate() {
+        for (v, w) in w_ops.iter().enumerate() {
             x[wb.col(v, 0)..wb.col(v, 0) + 6].copy_from_slice(w);
             // The tangent eigenpairs of W: the two eigenvectors least aligned with the normal.
             let n = mesh.vertex_normal(p, v);
@@ -263,7 +224,7 @@ impl Constraint for Alignment {
                     // ∂(u × v)ₖ/∂u = v × eₖ, ∂(u × v)ₖ/∂v = eₖ × u.
                     let gl = nr.cross(unit) * -inv;
                     let gr = unit.cross(nl) * -inv;
-                    let mut entries = vec![(col(cb, e, k), inv)];
+                    let mut entries = vec![(cb.col(e, k), inv)];
                     entries.extend((0..3).map(|j| (lc[j], gl[j])));
                     entries.extend((0..3).map(|j| (rc[j], gr[j])));
                     out.push(&entries, (c[k] - cross[k]) * inv);
@@ -281,7 +242,7 @@ impl Constraint for Alignment {
                 let f = x.x[eb.col(e, k)];
                 out.push(
                     &[
-                        (col(eb, e, k), inv),
+                        (eb.col(e, k), inv),
                         (fb.col(e, 0), -d[k] * inv),
                         (bc[k], -w * inv),
                         (ac[k], w * inv),
@@ -304,7 +265,7 @@ impl Constraint for Alignment {
             let inv = 1.0 / wb.scale;
             for (k, &pair) in SYM3.iter().enumerate() {
                 entries.clear();
-                entries.push((col(wb, v, k), inv));
+                entries.push((wb.col(v, k), inv));
                 let mut value = w[k];
                 for &e in &incident {
                     let (a, b, faces) = edge_frame(mesh, e);
@@ -331,7 +292,7 @@ impl Constraint for Alignment {
             let inv = 1.0 / sb.scale;
             for (k, (p0, p1)) in [(0, 0), (1, 1), (0, 1)].into_iter().enumerate() {
                 entries.clear();
-                entries.push((col(sb, v, k), inv));
+                entries.push((sb.col(v, k), inv));
                 let mut value = s[k];
                 for &e in &incident {
                     let (a, b, _) = edge_frame(mesh, e);
@@ -340,7 +301,7 @@ impl Constraint for Alignment {
                     value -= 0.5 * (f[p0] * d[p1] + f[p1] * d[p0]);
                     let (ac, bc) = (x.position_cols(a), x.position_cols(b));
                     for (q, r) in [(p0, p1), (p1, p0)] {
-                        entries.push((col(eb, e, q), -0.5 * d[r] * inv));
+                        entries.push((eb.col(e, q), -0.5 * d[r] * inv));
                         entries.push((bc[q], -0.5 * f[r] * inv));
                         entries.push((ac[q], 0.5 * f[r] * inv));
                     }
@@ -349,7 +310,6 @@ impl Constraint for Alignment {
             }
 
             // Wᵢaₖ − λₖaₖ = 0 and |aₖ|² − 1 = 0.
-            let wm = w_times;
             let inv = 1.0 / wb.scale;
             let dirs = [0, 1].map(|k| {
                 let c = ab.col(v, 3 * k);
@@ -361,7 +321,7 @@ impl Constraint for Alignment {
             let m = sym_matrix(&w);
             for (k, &(ac, a)) in dirs.iter().enumerate() {
                 let lambda = x.x[lb.col(v, k)];
-                let r = wm(&w, a) - lambda * a;
+                let r = m * a - lambda * a;
                 for row in 0..3 {
                     entries.clear();
                     // ∂(Wa)_row/∂W: the components of W in that row, times a.
@@ -375,7 +335,7 @@ impl Constraint for Alignment {
                         } else {
                             continue;
                         };
-                        entries.push((col(wb, v, j), g * inv));
+                        entries.push((wb.col(v, j), g * inv));
                     }
                     let m_row = m.row(row);
                     for j in 0..3 {
@@ -415,10 +375,10 @@ impl Constraint for Alignment {
             let (a1c, a1) = dirs[0];
             let (a2c, a2) = dirs[1];
             let [s11, s22, s12] = s;
-            let sc = [col(sb, v, 0), col(sb, v, 1), col(sb, v, 2)];
+            let sc = [sb.col(v, 0), sb.col(v, 1), sb.col(v, 2)];
             out.push(
                 &[
-                    (col(bb, v, 0), inv),
+                    (bb.col(v, 0), inv),
                     (sc[1], -a2.x * inv),
                     (sc[2], a2.y * inv),
                     (a2c[0], -s22 * inv),
@@ -428,7 +388,7 @@ impl Constraint for Alignment {
             );
             out.push(
                 &[
-                    (col(bb, v, 1), inv),
+                    (bb.col(v, 1), inv),
                     (sc[2], a2.x * inv),
                     (sc[0], -a2.y * inv),
                     (a2c[0], s12 * inv),
@@ -440,8 +400,8 @@ impl Constraint for Alignment {
                 &[
                     (a1c[0], b[0] * inv),
                     (a1c[1], b[1] * inv),
-                    (col(bb, v, 0), a1.x * inv),
-                    (col(bb, v, 1), a1.y * inv),
+                    (bb.col(v, 0), a1.x * inv),
+                    (bb.col(v, 1), a1.y * inv),
                 ],
                 (a1.x * b[0] + a1.y * b[1]) * inv,
             );

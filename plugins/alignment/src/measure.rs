@@ -74,21 +74,51 @@ pub fn edge_frame(mesh: &PolyMesh, e: usize) -> (usize, usize, Option<(usize, us
     (a, b, faces)
 }
 
-/// Curvature operator of eq. 4.5 (without 1/Aᵢ) at every vertex from the exact face normals.
-pub fn shape_operators_eq45(mesh: &PolyMesh, p: &[DVec3]) -> Vec<DMat3> {
-    let mut w = vec![DMat3::ZERO; mesh.n_vertices()];
-    for e in 0..mesh.n_edges() {
-        let (a, b, Some((l, r))) = edge_frame(mesh, e) else {
+/// Per edge, n_left × n_right of the exact unit face normals (zero on the boundary).
+pub fn edge_normal_products(mesh: &PolyMesh, p: &[DVec3]) -> Vec<DVec3> {
+    (0..mesh.n_edges())
+        .map(|e| match edge_frame(mesh, e) {
+            (_, _, Some((l, r))) => mesh.face_normal(p, l).cross(mesh.face_normal(p, r)),
+            _ => DVec3::ZERO,
+        })
+        .collect()
+}
+
+/// Eq. 4.5 (without 1/Aᵢ) per vertex, Wᵢ = Σₑ sym(cₑdₑᵀ) over its interior edges, as the six
+/// components in [`SYM3`] order, from the per-edge products `c`.
+pub fn shape_operator_components(mesh: &PolyMesh, p: &[DVec3], c: &[DVec3]) -> Vec<[f64; 6]> {
+    let mut w = vec![[0.0; 6]; mesh.n_vertices()];
+    for (e, ce) in c.iter().enumerate() {
+        let (a, b, Some(_)) = edge_frame(mesh, e) else {
             continue;
         };
-        let c = mesh.face_normal(p, l).cross(mesh.face_normal(p, r));
         let d = p[b] - p[a];
-        let m = DMat3::from_cols(c * d.x, c * d.y, c * d.z);
-        let m = (m + m.transpose()) * 0.5;
-        w[a] += m;
-        w[b] += m;
+        for (k, &pair) in SYM3.iter().enumerate() {
+            let m = sym_outer(*ce, d, pair);
+            w[a][k] += m;
+            w[b][k] += m;
+        }
     }
     w
+}
+
+/// The symmetric matrix of six components in [`SYM3`] order.
+pub fn sym_matrix(w: &[f64; 6]) -> DMat3 {
+    let [xx, yy, zz, xy, yz, xz] = *w;
+    DMat3::from_cols(
+        DVec3::new(xx, xy, xz),
+        DVec3::new(xy, yy, yz),
+        DVec3::new(xz, yz, zz),
+    )
+}
+
+/// Curvature operator of eq. 4.5 at every vertex from the exact face normals.
+pub fn shape_operators_eq45(mesh: &PolyMesh, p: &[DVec3]) -> Vec<DMat3> {
+    let c = edge_normal_products(mesh, p);
+    shape_operator_components(mesh, p, &c)
+        .iter()
+        .map(sym_matrix)
+        .collect()
 }
 
 /// Principal stress directions on the tangent plane normal to `n` from S̄ = (xx, yy, xy):
