@@ -173,6 +173,34 @@ fn a_misaligned_dome_ends_aligned() {
     assert!(metric(&app, e, "equilibrium_mean_pct") < 1.0);
 }
 
+/// The default ordering picks nested dissection on the alignment's wide rows where it saves
+/// fill (676 vertices: AMD's factor is about 1.5× larger), and AMD when asked for.
+#[test]
+fn auto_ordering_takes_nested_dissection_where_it_saves_fill() {
+    use nervi_core::solver::{DesignSettings, Ordering};
+    let nnz = |ordering| {
+        let mut data = disk(10.0, 15, 45);
+        lift(&mut data, |x, y| 4.0 - 0.02 * x * x - 0.035 * y * y + 0.01 * x * y);
+        let mut app = app();
+        let e = spawn(&mut app, data);
+        let settings = SolverSettings {
+            ordering,
+            ..Default::default()
+        };
+        app.world_mut()
+            .entity_mut(e)
+            .insert(DesignSettings(settings));
+        solve(app.world_mut(), e, 1, |_, _| {}).unwrap().factor_nnz
+    };
+    let (auto, amd, nd) = (
+        nnz(Ordering::Auto),
+        nnz(Ordering::Amd),
+        nnz(Ordering::NestedDissection),
+    );
+    assert!((nd as f64) < 0.75 * amd as f64, "nd {nd}, amd {amd}");
+    assert_eq!(auto, nd, "auto {auto}, amd {amd}, nd {nd}");
+}
+
 #[test]
 fn alignment_without_equilibrium_is_refused() {
     let data = disk_dome(3, |x, y| 3.0 - 0.02 * (x * x + y * y));

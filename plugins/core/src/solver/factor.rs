@@ -244,25 +244,6 @@ mod tests {
         (p, vals, b)
     }
 
-    /// Auto keeps AMD unless nested dissection saves a quarter of the fill: on a chain both
-    /// are fill-free, so it is AMD's factor.
-    #[test]
-    fn auto_ordering_takes_the_smaller_factor_only_when_clearly_smaller() {
-        let (p, _, _) = chain(300);
-        let nnz = |o| Factor::analyse(&p, o, false).unwrap().nnz();
-        let (auto, amd, nd) = (
-            nnz(Ordering::Auto),
-            nnz(Ordering::Amd),
-            nnz(Ordering::NestedDissection),
-        );
-        let expected = if (nd as f64) <= AUTO_ND_FILL * amd as f64 {
-            nd
-        } else {
-            amd
-        };
-        assert_eq!(auto, expected, "auto {auto}, amd {amd}, nd {nd}");
-    }
-
     #[test]
     fn cholesky_solves_and_pcg_with_own_factor_converges_at_once() {
         for ordering in [Ordering::Auto, Ordering::Amd, Ordering::NestedDissection] {
