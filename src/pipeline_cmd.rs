@@ -165,12 +165,7 @@ pub fn run_align(args: AlignPipelineArgs) -> Result<(), String> {
         gliding_z_fixed: gliding_z,
         free: Vec::new(),
     };
-    let out = &remeshed.data.positions;
-    let nearest = |x: DVec3| {
-        (0..out.len())
-            .min_by(|&a, &b| out[a].distance(x).total_cmp(&out[b].distance(x)))
-            .unwrap_or(0)
-    };
+    let nearest = |x: DVec3| crate::remesh_cmd::nearest_vertex(&remeshed.data.positions, x);
     spec.loads = LoadSpec {
         self_weight_kn_per_m: scene.loads.self_weight_kn_per_m,
         area_kn_per_m2: scene.loads.area_kn_per_m2,

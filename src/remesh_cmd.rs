@@ -127,13 +127,7 @@ fn remeshed_scene(
         spec.mesh.reference = None;
     }
     spec.mesh.file = Some(relative_path(dir, obj)?);
-    let out = &result.data.positions;
-    let nearest = |v: usize| -> usize {
-        let x = data.positions[v];
-        (0..out.len())
-            .min_by(|&a, &b| out[a].distance(x).total_cmp(&out[b].distance(x)))
-            .unwrap_or(0)
-    };
+    let nearest = |v: usize| nearest_vertex(&result.data.positions, data.positions[v]);
     for load in &mut spec.loads.point_kn {
         load.0 = nearest(load.0);
     }
@@ -159,6 +153,14 @@ fn remeshed_scene(
             scene.display()
         ),
     )
+}
+
+/// The vertex of `points` closest to `x` (0 if there are none): where a point load or handle
+/// of the input goes on the remeshed output.
+pub(crate) fn nearest_vertex(points: &[DVec3], x: DVec3) -> usize {
+    (0..points.len())
+        .min_by(|&a, &b| points[a].distance(x).total_cmp(&points[b].distance(x)))
+        .unwrap_or(0)
 }
 
 /// The vertices whose support satisfies `pick`, in order.

@@ -180,7 +180,9 @@ fn auto_ordering_takes_nested_dissection_where_it_saves_fill() {
     use nervi_core::solver::{DesignSettings, Ordering};
     let nnz = |ordering| {
         let mut data = disk(10.0, 15, 45);
-        lift(&mut data, |x, y| 4.0 - 0.02 * x * x - 0.035 * y * y + 0.01 * x * y);
+        lift(&mut data, |x, y| {
+            4.0 - 0.02 * x * x - 0.035 * y * y + 0.01 * x * y
+        });
         let mut app = app();
         let e = spawn(&mut app, data);
         let settings = SolverSettings {
