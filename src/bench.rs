@@ -41,6 +41,7 @@ pub fn run_gp(b: &GpBench, mut line: impl FnMut(Value)) -> Result<(), String> {
             "step_ms": t.step_ms,
             "refactored": r.refactored,
             "cg_iterations": r.cg_iterations,
+            "trials": r.trials,
             "max_residual": r.max_residual,
             "step_size": r.step_size,
             "variables": s.variables,

@@ -40,7 +40,7 @@ fn spawn(app: &mut App, data: MeshData) -> Entity {
         Equilibrium::default(),
         Alignment::default(),
         closeness(0.01),
-        Fairness { weight: 0.01 },
+        Fairness::new(0.01),
     ));
     e
 }

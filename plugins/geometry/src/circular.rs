@@ -324,7 +324,7 @@ pub(crate) mod tests {
             supports,
             Circularity::default(),
             FixedVertices::default(),
-            Fairness { weight: 0.001 },
+            Fairness::new(0.001),
         ));
         let max = solve_printing(&mut app, e, 20, "circular_max_pct");
         let dist = torus_distance(&positions(&app, e));
@@ -350,7 +350,7 @@ pub(crate) mod tests {
             supports,
             Circularity::default(),
             FixedVertices::default(),
-            Fairness { weight: 0.001 },
+            Fairness::new(0.001),
         ));
         let max = solve_printing(&mut app, e, 20, "circular_max_pct");
         let z = positions(&app, e)[60].z;

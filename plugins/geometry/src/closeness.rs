@@ -347,7 +347,7 @@ mod tests {
             FixedVertices::default(),
             Planarity { weight: 1.0 },
             Closeness::new(closeness),
-            Fairness { weight: 0.01 },
+            Fairness::new(0.01),
         ));
         (app, e, before)
     }

@@ -364,7 +364,7 @@ mod tests {
             supports,
             Conical::default(),
             FixedVertices::default(),
-            Fairness { weight: 1e-4 },
+            Fairness::new(1e-4),
         ));
         let max = solve_printing(&mut app, e, 20, "conical_max_deg");
         let m = app.world().get::<Metrics>(e).unwrap();

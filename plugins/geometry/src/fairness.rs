@@ -7,15 +7,31 @@
 use bevy_ecs::prelude::*;
 use nervi_core::mesh::PolyMesh;
 use nervi_core::prelude::*;
+use nervi_core::solver::TopologyCache;
 
 #[derive(Component, Debug, Clone, PartialEq)]
 pub struct Fairness {
     pub weight: f64,
+    /// The stencils depend on the topology only: built once, not every step.
+    stencils: TopologyCache<Vec<Stencil>>,
+}
+
+impl Fairness {
+    pub fn new(weight: f64) -> Self {
+        Self {
+            weight,
+            stencils: TopologyCache::default(),
+        }
+    }
+
+    fn stencils(&self, mesh: &PolyMesh) -> std::sync::Arc<Vec<Stencil>> {
+        self.stencils.get(mesh, || stencils(mesh))
+    }
 }
 
 impl Default for Fairness {
     fn default() -> Self {
-        Self { weight: 0.1 }
+        Self::new(Self::DEFAULT_WEIGHT)
     }
 }
 
@@ -67,33 +83,35 @@ impl Constraint for Fairness {
     }
 
     fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows) {
-        // Stencils depend on topology only; rebuilding them is O(V) and keeps the term stateless.
-        let stencils = stencils(design.mesh);
+        let stencils = self.stencils(design.mesh);
         let inv_l = 1.0 / design.length_scale;
         out.par_fill(stencils.len(), |s, out| {
-            let mut entries = Vec::with_capacity(8);
+            let mut entries = Vec::new();
             for k in 0..3 {
-                entries.clear();
                 match &stencils[s] {
                     Stencil::SecondDifference([a, v, b]) => {
-                        entries.push((x.position_cols(*a)[k], inv_l));
-                        entries.push((x.position_cols(*v)[k], -2.0 * inv_l));
-                        entries.push((x.position_cols(*b)[k], inv_l));
+                        let e = [
+                            (x.position_cols(*a)[k], inv_l),
+                            (x.position_cols(*v)[k], -2.0 * inv_l),
+                            (x.position_cols(*b)[k], inv_l),
+                        ];
+                        out.push_linear(x.x, &e, 0.0);
                     }
                     Stencil::Laplacian(v, nb) => {
+                        entries.clear();
                         entries.push((x.position_cols(*v)[k], inv_l));
                         let c = -inv_l / nb.len() as f64;
                         entries.extend(nb.iter().map(|&u| (x.position_cols(u)[k], c)));
+                        out.push_linear(x.x, &entries, 0.0);
                     }
                 }
-                out.push_linear(x.x, &entries, 0.0);
             }
         });
     }
 
     fn metrics(&self, design: &DesignRef, x: &Vars, out: &mut Metrics) {
         // RMS length of the stencil vectors, in mm: how far vertices sit from "fair".
-        let stencils = stencils(design.mesh);
+        let stencils = self.stencils(design.mesh);
         if stencils.is_empty() {
             return;
         }
@@ -179,9 +197,7 @@ mod tests {
     #[test]
     fn jacobian_matches_finite_differences() {
         let (mut app, e) = app_with_design(disk(2.0, 3, 10));
-        app.world_mut()
-            .entity_mut(e)
-            .insert(Fairness { weight: 1.0 });
+        app.world_mut().entity_mut(e).insert(Fairness::new(1.0));
         check_constraint::<Fairness>(app.world(), e, FdOptions::default()).assert_ok(1e-7);
     }
 }

@@ -180,7 +180,7 @@ mod tests {
             FixedVertices::default(),
             Handles(vec![(centre, target)]),
             HandleTargets { weight: 10.0 },
-            Fairness { weight: 0.1 },
+            Fairness::new(0.1),
         ));
         run(&mut app, e, 10);
         let m = app.world().get::<Metrics>(e).unwrap();
@@ -206,7 +206,7 @@ mod tests {
             FixedVertices::default(),
             Handles(vec![(10, DVec3::new(1.0, 2.0, 1.0))]),
             HandleTargets::default(),
-            Fairness { weight: 0.1 },
+            Fairness::new(0.1),
         ));
         run(&mut app, e, 3);
         let dragged = positions(&app, e)[10];

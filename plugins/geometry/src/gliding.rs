@@ -237,7 +237,7 @@ mod tests {
                 Gliding::default(),
                 Handles(vec![(2, target)]),
                 HandleTargets::default(),
-                Fairness { weight: 0.01 },
+                Fairness::new(0.01),
             ));
             run(&mut app, e, 10);
             assert!(metric(&app, e, "gliding_max_mm") < 0.1);
@@ -299,7 +299,7 @@ mod tests {
             FixedVertices::default(),
             Handles(vec![(v, target)]),
             HandleTargets::default(),
-            Fairness { weight: 0.01 },
+            Fairness::new(0.01),
         ));
         run(&mut app, e, 20);
         assert!(metric(&app, e, "gliding_max_mm") < 0.1);

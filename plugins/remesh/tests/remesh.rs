@@ -327,7 +327,7 @@ fn principal_remesh_of_a_roof_planarizes() {
         supports,
         Planarity::default(),
         Closeness::new(0.01),
-        Fairness { weight: 0.01 },
+        Fairness::new(0.01),
         FixedVertices::default(),
     ));
     solve(app.world_mut(), e, 10, |_, _| {}).unwrap();

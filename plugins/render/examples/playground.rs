@@ -43,7 +43,7 @@ fn main() -> Result<(), String> {
         },
         FixedVertices::default(),
         Planarity { weight: 1.0 },
-        Fairness { weight: 0.01 },
+        Fairness::new(0.01),
         Closeness::new(0.01),
     ));
     if equilibrium {

@@ -152,7 +152,7 @@ pub(crate) struct CgLimits {
 }
 
 /// Solves N y = b by conjugate gradients preconditioned with `factor` (of an earlier N),
-/// starting from `y`. Returns the iterations used, or `None` if the relative residual did not
+/// starting from y = 0 (so r₀ = b without a product: a failed attempt costs less). Returns the iterations used, or `None` if the relative residual did not
 /// fall below the tolerance within the limit, or visibly will not (then `y` holds the last
 /// iterate).
 pub(crate) fn pcg(
@@ -168,14 +168,12 @@ pub(crate) fn pcg(
         v.resize(n, 0.0);
     }
     let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-    let b_norm = dot(b, b).sqrt().max(f64::MIN_POSITIVE);
-    pattern.mul(matrix, y, &mut s.q);
-    for ((r, b), q) in s.r.iter_mut().zip(b).zip(&s.q) {
-        *r = b - q;
-    }
-    if dot(&s.r, &s.r).sqrt() <= tol * b_norm {
+    let b_norm = dot(b, b).sqrt();
+    y.fill(0.0);
+    if b_norm == 0.0 {
         return Some(0);
     }
+    s.r.copy_from_slice(b);
     s.z.copy_from_slice(&s.r);
     factor.solve_in_place(&mut s.z);
     s.p.copy_from_slice(&s.z);

@@ -74,6 +74,10 @@ pub struct StepReport {
 /// CG on the previous factor is tried only after a step smaller than this (scaled unknowns).
 const REUSE_AFTER_STEP: f64 = 0.05;
 
+/// After failed CG attempts the next ones are skipped for 2, 4, 8, … steps, up to this many:
+/// a failure costs a solve and two products, so repeated ones must become rare.
+const MAX_REUSE_BACKOFF: usize = 32;
+
 /// A factorization that is not positive definite raises ε at most this many times.
 const MAX_INDEFINITE_RAISES: usize = 8;
 
@@ -182,7 +186,7 @@ impl ReusePolicy {
         if success {
             self.backoff = 0;
         } else {
-            self.backoff = (2 * self.backoff).clamp(1, 8);
+            self.backoff = (2 * self.backoff).clamp(2, MAX_REUSE_BACKOFF);
             self.skip = self.backoff;
         }
     }

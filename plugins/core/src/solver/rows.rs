@@ -25,10 +25,9 @@ impl Chunk {
     }
 
     fn push(&mut self, entries: &[(usize, f64)], phi: f64) {
-        for &(c, v) in entries {
-            self.cols.push(c as u32);
-            self.vals.push(v);
-        }
+        // Two exact-size extends: one capacity check each, not one per entry.
+        self.cols.extend(entries.iter().map(|&(c, _)| c as u32));
+        self.vals.extend(entries.iter().map(|&(_, v)| v));
         self.ends.push(self.cols.len() as u32);
         self.phi.push(phi);
     }

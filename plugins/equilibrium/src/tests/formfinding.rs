@@ -57,7 +57,7 @@ fn post_optimization_of(
         realistic(),
         Equilibrium::new(1.0, mode),
         Planarity { weight: 1.0 },
-        Fairness { weight: 0.01 },
+        Fairness::new(0.01),
         Closeness::new(closeness),
         nervi_geometry::FixedVertices::default(),
     ));
