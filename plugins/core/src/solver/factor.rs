@@ -2,7 +2,7 @@
 //! pattern is unchanged, and preconditioned conjugate gradients that reuse an older numeric
 //! factor while it still pays (the normal matrix changes little between steps).
 
-use super::normal::NormalPattern;
+use super::sparse::SymmetricPattern;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{
@@ -31,7 +31,7 @@ pub enum Ordering {
 pub const AUTO_ND_FILL: f64 = 0.75;
 
 /// A numeric Cholesky factor LLᵀ = P N Pᵀ of the normal matrix.
-pub(crate) struct Factor {
+pub struct Factor {
     symbolic: SymbolicCholesky<usize>,
     values: Vec<f64>,
     mem: MemBuffer,
@@ -40,7 +40,7 @@ pub(crate) struct Factor {
 
 /// The matrix was not numerically positive definite.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct NotPositiveDefinite;
+pub struct NotPositiveDefinite;
 
 /// faer's parallelism: all rayon threads when asked for (and there are several), else one.
 fn par(parallel: bool) -> Par {
@@ -53,7 +53,7 @@ fn par(parallel: bool) -> Par {
 
 impl Factor {
     pub fn analyse(
-        pattern: &NormalPattern,
+        pattern: &SymmetricPattern,
         ordering: Ordering,
         parallel: bool,
     ) -> Result<Self, String> {
@@ -100,7 +100,7 @@ impl Factor {
 
     pub fn factorize(
         &mut self,
-        pattern: &NormalPattern,
+        pattern: &SymmetricPattern,
         matrix: &[f64],
     ) -> Result<(), NotPositiveDefinite> {
         let n = pattern.n;
@@ -156,7 +156,7 @@ pub(crate) struct CgLimits {
 /// fall below the tolerance within the limit, or visibly will not (then `y` holds the last
 /// iterate).
 pub(crate) fn pcg(
-    (pattern, matrix): (&NormalPattern, &[f64]),
+    (pattern, matrix): (&SymmetricPattern, &[f64]),
     factor: &mut Factor,
     b: &[f64],
     y: &mut [f64],

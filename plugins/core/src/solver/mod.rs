@@ -18,11 +18,12 @@ pub(crate) mod ordering;
 pub mod projection;
 pub mod rows;
 pub mod settings;
+pub mod sparse;
 pub mod term;
 
 pub use cache::TopologyCache;
 pub use damping::{MAX_EPSILON, SUFFICIENT_DECREASE};
-pub use factor::Ordering;
+pub use factor::{Factor, NotPositiveDefinite, Ordering};
 pub use layout::{Block, Layout, LayoutBuilder, POSITIONS};
 pub use mirror::{BlockKey, BlockMirrors, BlockValues, NerviBlockExt};
 pub use projection::{GuidedProjection, SolveError, StepReport};
@@ -31,6 +32,7 @@ pub use settings::{
     Design, DesignSettings, HISTORY_CAPACITY, LastSteps, SolverSettings, SolverStats, StepRecord,
     StepTimings, TermResidual, Trial, Unknowns,
 };
+pub use sparse::SymmetricPattern;
 pub use term::{
     Constraint, DesignRef, DynTerm, HARD_WEIGHT, NerviAppExt, TermEntry, TermKind, TermRegistry,
     Vars, cols3,

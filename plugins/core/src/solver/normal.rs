@@ -7,6 +7,7 @@
 //! triangle, the list of entry pairs (a, b) whose product lands there. Each step then fills
 //! every slot independently, in parallel, without atomics and without zeroing.
 
+use super::sparse::SymmetricPattern;
 use rayon::prelude::*;
 
 /// Column pattern of every row of a step, concatenated over all terms.
@@ -36,9 +37,7 @@ impl RowPattern {
 /// Lower-triangular CSC pattern of the normal matrix and the scatter map into it.
 #[derive(Debug, Clone)]
 pub(crate) struct NormalPattern {
-    pub n: usize,
-    pub col_ptr: Vec<usize>,
-    pub row_idx: Vec<usize>,
+    pub csc: SymmetricPattern,
     pub diag_slot: Vec<usize>,
     /// Entry pairs grouped by slot: slot s sums w[a]·w[b] over pairs[pair_ptr[s]..pair_ptr[s+1]].
     pairs: Vec<[u32; 2]>,
@@ -49,6 +48,13 @@ pub(crate) struct NormalPattern {
     entry_row: Vec<u32>,
     /// Slot ranges of roughly equal work for the parallel fill.
     splits: Vec<usize>,
+}
+
+impl std::ops::Deref for NormalPattern {
+    type Target = SymmetricPattern;
+    fn deref(&self) -> &SymmetricPattern {
+        &self.csc
+    }
 }
 
 impl NormalPattern {
@@ -138,9 +144,11 @@ impl NormalPattern {
             splits.push(slots);
         }
         Self {
-            n,
-            col_ptr,
-            row_idx,
+            csc: SymmetricPattern {
+                n,
+                col_ptr,
+                row_idx,
+            },
             diag_slot,
             pairs,
             pair_ptr,
@@ -149,10 +157,6 @@ impl NormalPattern {
             entry_row,
             splits,
         }
-    }
-
-    pub fn nnz(&self) -> usize {
-        self.row_idx.len()
     }
 
     /// Fills `values` (lower triangle) with HᵀH + ε²I for the weighted, scaled entries `w`.
@@ -191,25 +195,6 @@ impl NormalPattern {
                 .sum();
             *o = hr;
         });
-    }
-
-    /// y = N x for the symmetric matrix stored as its lower triangle.
-    pub fn mul(&self, values: &[f64], x: &[f64], y: &mut [f64]) {
-        y.fill(0.0);
-        for j in 0..self.n {
-            let xj = x[j];
-            let mut acc = 0.0;
-            let range = self.col_ptr[j]..self.col_ptr[j + 1];
-            for (&i, &v) in self.row_idx[range.clone()].iter().zip(&values[range]) {
-                if i == j {
-                    acc += v * xj;
-                } else {
-                    y[i] += v * xj;
-                    acc += v * x[i];
-                }
-            }
-            y[j] += acc;
-        }
     }
 }
 

@@ -5,7 +5,7 @@
 //! neighbourhoods, so they are first merged into supervariables; METIS orders the quotient
 //! graph (weighted by the members) and each element's unknowns stay together.
 
-use super::normal::NormalPattern;
+use super::sparse::SymmetricPattern;
 
 /// A graph in CSR form with node weights.
 struct Graph {
@@ -24,7 +24,7 @@ impl Graph {
 }
 
 /// Symmetric adjacency (sorted, without the diagonal) of the lower-triangular pattern.
-fn adjacency(p: &NormalPattern) -> Graph {
+fn adjacency(p: &SymmetricPattern) -> Graph {
     let n = p.n;
     let mut ptr = vec![0usize; n + 1];
     for j in 0..n {
@@ -154,7 +154,7 @@ fn metis_order(g: &Graph) -> Option<Vec<usize>> {
 }
 
 /// Returns (fwd, inv): fwd[new] = old, inv[old] = new. `Err` if METIS fails.
-pub(crate) fn nested_dissection(p: &NormalPattern) -> Result<(Vec<usize>, Vec<usize>), String> {
+pub(crate) fn nested_dissection(p: &SymmetricPattern) -> Result<(Vec<usize>, Vec<usize>), String> {
     let (quotient, members) = supervariables(&adjacency(p));
     let order = metis_order(&quotient).ok_or("METIS could not order the normal matrix")?;
     let fwd: Vec<usize> = order

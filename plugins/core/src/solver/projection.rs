@@ -876,7 +876,7 @@ impl System {
                     tol: settings.cg_tolerance,
                     max_iter: settings.cg_max_iterations,
                 };
-                let system = (normal, self.matrix.as_slice());
+                let system = (&normal.csc, self.matrix.as_slice());
                 let result = pcg(system, factor, &self.b, &mut self.y, limits, &mut self.cg);
                 self.reuse.record(result.is_some());
                 solve_ms += ms(t);
