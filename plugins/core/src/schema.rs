@@ -69,6 +69,11 @@ pub struct Loads {
 #[derive(Component, Debug, Clone)]
 pub struct Reference(pub crate::mesh::MeshData);
 
+/// A node-axis direction per vertex (unit vectors), e.g. of a torsion-free offset: the
+/// direction members' sections are oriented by. Without it, the vertex normals are used.
+#[derive(Component, Debug, Clone, PartialEq, Default)]
+pub struct NodeAxes(pub Vec<DVec3>);
+
 /// Target positions of dragged or pinned vertices.
 #[derive(Component, Debug, Clone, PartialEq, Default)]
 pub struct Handles(pub Vec<(usize, DVec3)>);
