@@ -348,3 +348,165 @@ fn bad_models_are_named() {
         Err(AnalysisError::BadSection { member: 0, .. })
     ));
 }
+
+mod gridshell {
+    use super::rel;
+    use crate::design::{FrameSettings, frame_model};
+    use crate::model::FrameModel;
+    use crate::sizing::{Sizing, size};
+    use crate::solve::analyze;
+    use crate::{FrameAnalysis, FrameAnalysisFailed, FrameAnalysisPlugin, FrameResults};
+    use bevy_app::App;
+    use nervi_core::mesh::MeshData;
+    use nervi_core::mesh::primitives::{dome_height, lift, quad_grid};
+    use nervi_core::schema::{Loads, Positions, Support, Supports};
+
+    /// A 12 m square quad dome of 2.5 m rise, boundary held, 1.5 kN/m² on top of the steel.
+    fn dome(n: usize) -> (MeshData, Supports, Loads) {
+        let mut d = quad_grid(n, n, 12.0, 12.0);
+        lift(&mut d, dome_height(12.0, 12.0, 2.5));
+        let s = Supports::boundary(&d.mesh, Support::Fixed);
+        let l = Loads {
+            self_weight_kn_per_m: 0.5,
+            area_kn_per_m2: 1.5,
+            point_kn: vec![(n / 2 * (n + 2), 3.0)],
+        };
+        (d, s, l)
+    }
+
+    fn model(n: usize) -> FrameModel {
+        let (d, s, l) = dome(n);
+        frame_model(
+            &d.mesh,
+            &d.positions,
+            Some(&s),
+            Some(&l),
+            None,
+            &FrameSettings::default(),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn strain_energy_equals_the_work_of_the_loads_and_reactions_balance_them() {
+        let m = model(12);
+        let r = analyze(&m).unwrap();
+        assert!(
+            rel(r.strain_energy, r.external_work) < 1e-9,
+            "{} {}",
+            r.strain_energy,
+            r.external_work
+        );
+        // The loads: area 1.5 kN/m² on the faces + 3 kN + ρgA of every member (the scene's
+        // 0.5 kN/m is replaced by the sections' own weight, see `SelfWeight`).
+        let area: f64 = (0..12 * 12)
+            .map(|f| {
+                let (d, _, _) = dome(12);
+                d.mesh.face_area(&d.positions, f)
+            })
+            .sum();
+        let steel = m.material.unit_weight() * m.steel_volume();
+        let total = 1.5 * area + 3.0 + steel;
+        assert!(
+            rel(r.vertical_reaction(), total) < 1e-9,
+            "{} vs {total}",
+            r.vertical_reaction()
+        );
+        // Free vertices are in equilibrium: reactions only where held.
+        let (d, s, _) = dome(12);
+        for v in (0..d.mesh.n_vertices()).filter(|&v| !s.is_supported(v)) {
+            assert!(
+                r.reactions[v].iter().all(|x| x.abs() < 1e-8),
+                "{v}: {:?}",
+                r.reactions[v]
+            );
+        }
+        // Per-member energies add to the total; w_a is their axial share.
+        let axial: f64 = r.members.iter().map(|m| m.energy.axial).sum();
+        assert!(rel(r.axial_work_ratio, axial / r.strain_energy) < 1e-12);
+        assert!(r.axial_work_ratio > 0.0 && r.axial_work_ratio < 1.0);
+    }
+
+    #[test]
+    fn the_model_json_reads_back_to_the_same_analysis() {
+        let m = model(6);
+        let text = serde_json::to_string_pretty(&m.to_json()).unwrap();
+        let back = FrameModel::from_json(&serde_json::from_str(&text).unwrap()).unwrap();
+        assert!(back == m, "the model read back differs");
+        assert_eq!(
+            analyze(&back).unwrap().strain_energy,
+            analyze(&m).unwrap().strain_energy
+        );
+        let mut wrong = m.to_json();
+        wrong["format"] = "other".into();
+        assert!(
+            FrameModel::from_json(&wrong)
+                .unwrap_err()
+                .contains("format")
+        );
+    }
+
+    #[test]
+    fn fully_stressed_sizing_ends_with_no_member_overloaded_and_the_heavy_ones_at_capacity() {
+        let mut m = model(8);
+        // A small minimum section so that sizing has work to do.
+        for member in &mut m.members {
+            member.section = crate::section::Section::parse("chs 30x2").unwrap();
+        }
+        let before = analyze(&m).unwrap();
+        assert!(before.max_utilization > 1.5, "{}", before.max_utilization);
+        let z = size(&m, &Sizing::default()).unwrap();
+        assert!(z.converged, "{} iterations", z.iterations);
+        let tol = Sizing::default().tolerance;
+        // Converged within 1 % of scale: utilization within (1.01)³ of 1.
+        assert!(
+            z.solution.max_utilization <= (1.0 + tol).powi(3),
+            "{}",
+            z.solution.max_utilization
+        );
+        for (r, &s) in z.solution.members.iter().zip(&z.scales) {
+            if s > 1.0 + tol {
+                assert!(
+                    r.utilization > 0.95,
+                    "scale {s}, utilization {}",
+                    r.utilization
+                );
+            }
+        }
+        assert!(rel(z.steel_mass, z.model.steel_volume() * 7850.0) < 1e-12);
+        assert!(z.steel_volume > m.steel_volume());
+    }
+
+    #[test]
+    fn the_plugin_analyses_a_design_and_reports_a_failure_as_a_component() {
+        let (d, s, l) = dome(6);
+        let mut app = App::new();
+        app.add_plugins(FrameAnalysisPlugin);
+        let e = app
+            .world_mut()
+            .spawn((
+                d.mesh.clone(),
+                Positions(d.positions.clone()),
+                s.clone(),
+                l.clone(),
+                FrameAnalysis::default(),
+            ))
+            .id();
+        app.update();
+        let got = app.world().get::<FrameResults>(e).expect("analysed");
+        let direct = analyze(&model(6)).unwrap();
+        assert_eq!(got.solution.strain_energy, direct.strain_energy);
+        assert_eq!(got.solution.displacements, direct.displacements);
+        // Taking the supports away: a failure component naming the problem, no stale results.
+        app.world_mut()
+            .entity_mut(e)
+            .insert(Supports::free(d.mesh.n_vertices()));
+        app.update();
+        assert!(app.world().get::<FrameResults>(e).is_none());
+        let failed = app
+            .world()
+            .get::<FrameAnalysisFailed>(e)
+            .expect("failure reported");
+        assert!(failed.0.contains("no supports"), "{}", failed.0);
+    }
+}
