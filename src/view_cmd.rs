@@ -34,6 +34,9 @@ pub struct ViewArgs {
     /// Colour the faces by this face scalar instead of planarity (e.g. `misalignment`).
     #[arg(long)]
     pub faces: Option<String>,
+    /// Colour the members (beams) by this edge scalar instead of the axial force.
+    #[arg(long)]
+    pub members: Option<String>,
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
@@ -58,6 +61,7 @@ pub fn run(args: ViewArgs) -> Result<(), String> {
         loader: Some(DesignLoader(Arc::new(load))),
         overlays: OverlaySources {
             faces: vec![misalignment_heat_map()],
+            edges: vec![],
             crosses: vec![
                 stress_directions(),
                 curvature_directions(),
@@ -69,6 +73,7 @@ pub fn run(args: ViewArgs) -> Result<(), String> {
         play: args.play,
         window_size: args.size,
         face_scalar: args.faces,
+        edge_scalar: args.members,
     };
     nervi_render::run_viewer(design, config)
 }

@@ -20,7 +20,8 @@ pub mod undo;
 pub mod viewport;
 
 pub use overlays::{
-    Cross, CrossField, CrossFieldSource, FaceScalar, FaceScalarSource, OverlaySources,
+    Cross, CrossField, CrossFieldSource, EdgeScalar, EdgeScalarReader, EdgeScalarSource,
+    FaceScalar, FaceScalarReader, FaceScalarSource, OverlaySources,
 };
 pub use solver_host::LoadedDesign;
 
@@ -48,6 +49,9 @@ pub struct ViewerConfig {
     pub window_size: (u32, u32),
     /// Start with the faces coloured by the face scalar of this name (if the design has it).
     pub face_scalar: Option<String>,
+    /// Start with the beams coloured by the edge scalar of this name (if the design has it;
+    /// `axial_force`, the default, is the force colouring).
+    pub edge_scalar: Option<String>,
 }
 
 impl Default for ViewerConfig {
@@ -59,6 +63,7 @@ impl Default for ViewerConfig {
             play: false,
             window_size: (1440, 900),
             face_scalar: None,
+            edge_scalar: None,
         }
     }
 }
@@ -107,19 +112,32 @@ pub fn run_viewer(design: LoadedDesign, config: ViewerConfig) -> Result<(), Stri
     edits.dirty = Default::default();
     let mut host = host;
     host.running = config.play;
-    let face_scalar = match config.face_scalar.as_deref() {
-        None | Some("planarity") => None,
-        Some(name) => {
-            let sources = &config.overlays.faces;
-            let known: Vec<&str> = sources.iter().map(|s| s.name.as_str()).collect();
-            Some(known.iter().position(|&s| s == name).ok_or_else(|| {
-                format!(
-                    "--faces {name}: no such face colouring (the viewer has: planarity{})",
-                    known.iter().map(|k| format!(", {k}")).collect::<String>()
-                )
-            })?)
-        }
-    };
+    let face_names: Vec<&str> = config
+        .overlays
+        .faces
+        .iter()
+        .map(|s| s.name.as_str())
+        .collect();
+    let face_scalar = pick_source(
+        "--faces",
+        "planarity",
+        &[],
+        &face_names,
+        config.face_scalar.as_deref(),
+    )?;
+    let edge_names: Vec<&str> = config
+        .overlays
+        .edges
+        .iter()
+        .map(|s| s.name.as_str())
+        .collect();
+    let edge_scalar = pick_source(
+        "--members",
+        "axial_force",
+        &["axial", "force"],
+        &edge_names,
+        config.edge_scalar.as_deref(),
+    )?;
     let mut app = App::new();
     let (w, h) = config.window_size;
     app.add_plugins(
@@ -144,6 +162,9 @@ pub fn run_viewer(design: LoadedDesign, config: ViewerConfig) -> Result<(), Stri
     .insert_resource(config.overlays)
     .insert_resource(viewport::ViewSettings {
         face_scalar,
+        // The members coloured, the faces step back unless a face colouring was asked for.
+        plain_faces: edge_scalar.is_some() && config.face_scalar.is_none(),
+        edge_scalar,
         ..Default::default()
     })
     .insert_resource(host)
@@ -167,5 +188,54 @@ pub fn run_viewer(design: LoadedDesign, config: ViewerConfig) -> Result<(), Stri
     match exit {
         AppExit::Success => Ok(()),
         AppExit::Error(code) => Err(format!("the viewer exited with code {code}")),
+    }
+}
+
+/// The index among the registered `names` of the colouring `wanted` by `flag`: `None` for
+/// the built-in `default` (or one of its `aliases`, or no flag), an error listing every name
+/// for an unknown one.
+pub fn pick_source(
+    flag: &str,
+    default: &str,
+    aliases: &[&str],
+    names: &[&str],
+    wanted: Option<&str>,
+) -> Result<Option<usize>, String> {
+    let Some(name) = wanted else {
+        return Ok(None);
+    };
+    if name == default || aliases.contains(&name) {
+        return Ok(None);
+    }
+    names
+        .iter()
+        .position(|&s| s == name)
+        .map(Some)
+        .ok_or_else(|| {
+            format!(
+                "{flag} {name}: no such colouring (the viewer has: {default}{})",
+                names.iter().map(|k| format!(", {k}")).collect::<String>()
+            )
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn colourings_are_picked_by_name_or_refused_with_the_list() {
+        let names = ["utilization", "axial_work"];
+        let pick = |w| pick_source("--members", "axial_force", &["axial"], &names, w);
+        assert_eq!(pick(None), Ok(None));
+        assert_eq!(pick(Some("axial_force")), Ok(None));
+        assert_eq!(pick(Some("axial")), Ok(None));
+        assert_eq!(pick(Some("axial_work")), Ok(Some(1)));
+        let err = pick(Some("stress")).unwrap_err();
+        assert!(
+            err.contains("--members stress")
+                && err.contains("axial_force, utilization, axial_work"),
+            "{err}"
+        );
     }
 }

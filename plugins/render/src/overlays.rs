@@ -1,6 +1,7 @@
 //! Line overlays drawn with gizmos every frame: ground grid, support and handle glyphs,
 //! point-load arrows, the hovered vertex, and per-vertex direction crosses (principal stress or
-//! curvature directions) from whichever [`OverlaySources`] the application registers.
+//! curvature directions) from whichever [`OverlaySources`] the application registers; the
+//! face and member colourings those sources also carry are drawn by [`crate::viewport`].
 
 use crate::mesh_build::to_vec3;
 use crate::solver_host::{Edits, Snapshot};
@@ -49,12 +50,37 @@ pub struct FaceScalarSource {
 /// Reads a face scalar of the design `Entity` from the solver world.
 pub type FaceScalarReader = Arc<dyn Fn(&World, Entity) -> Option<FaceScalar> + Send + Sync>;
 
+/// One value per mesh edge (in [`PolyMesh::edges`](nervi_core::mesh::PolyMesh::edges)
+/// order) to colour the members ("beams") with instead of the axial force, e.g. a member's
+/// utilization. Sequential: light grey at 0, yellow, red at `full_scale`; values above it are
+/// drawn in the overload colour and NaN (no value for that member) in grey (see
+/// [`crate::colormap::member_scalar_color`]).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct EdgeScalar {
+    pub name: String,
+    pub unit: String,
+    pub values: Vec<f64>,
+    pub full_scale: f64,
+}
+
+/// A named member colouring: reads its values from the solver world (`None` when the design
+/// has no such data, e.g. before an analysis).
+#[derive(Clone)]
+pub struct EdgeScalarSource {
+    pub name: String,
+    pub read: EdgeScalarReader,
+}
+
+/// Reads an edge scalar of the design `Entity` from the solver world.
+pub type EdgeScalarReader = Arc<dyn Fn(&World, Entity) -> Option<EdgeScalar> + Send + Sync>;
+
 /// What the application registers for the overlays to read from the solver world: cross
-/// fields (principal stress or curvature directions) and face colourings.
+/// fields (principal stress or curvature directions), face colourings and member colourings.
 #[derive(Resource, Default, Clone)]
 pub struct OverlaySources {
     pub crosses: Vec<CrossFieldSource>,
     pub faces: Vec<FaceScalarSource>,
+    pub edges: Vec<EdgeScalarSource>,
 }
 
 /// Vertex under the cursor, if any.

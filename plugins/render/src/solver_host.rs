@@ -8,7 +8,7 @@
 //! the UI never waits for the solver.
 
 use crate::design_state::{self, Dirty, EditableState, TermSetting};
-use crate::overlays::{CrossField, FaceScalar, OverlaySources};
+use crate::overlays::{CrossField, EdgeScalar, FaceScalar, OverlaySources};
 use crate::undo::UndoStack;
 use bevy::prelude::*;
 use bevy::tasks::{AsyncComputeTaskPool, Task, futures::check_ready};
@@ -41,6 +41,9 @@ pub struct Snapshot {
     pub crosses: Vec<CrossField>,
     /// Face colourings, one per registered source (`None` where it has no data now).
     pub face_scalars: Vec<Option<FaceScalar>>,
+    /// Member colourings, one per registered source (`None` where it has no data now or its
+    /// values are not one per edge).
+    pub edge_scalars: Vec<Option<EdgeScalar>>,
 }
 
 impl Snapshot {
@@ -71,6 +74,11 @@ impl Snapshot {
                 .faces
                 .iter()
                 .map(|s| (s.read)(world, entity).filter(|f| f.values.len() == mesh.n_faces()))
+                .collect(),
+            edge_scalars: sources
+                .edges
+                .iter()
+                .map(|s| (s.read)(world, entity).filter(|f| f.values.len() == mesh.n_edges()))
                 .collect(),
             mesh: Arc::new(mesh),
         })
@@ -351,4 +359,110 @@ fn step_batch(world: &mut World, entity: Entity, steps: usize) -> StepOutcome {
 pub fn save_obj(snapshot: &Snapshot, path: &std::path::Path) -> Result<(), String> {
     nervi_core::mesh::write_obj(path, &snapshot.mesh, &snapshot.positions)
         .map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::overlays::EdgeScalarSource;
+    use bevy::ecs::system::RunSystemOnce;
+    use nervi_core::mesh::primitives::quad_grid;
+
+    fn design() -> LoadedDesign {
+        let mut app = bevy_app::App::new();
+        app.add_plugins((
+            nervi_core::NerviCorePlugin,
+            nervi_geometry::NerviGeometryPlugin,
+        ));
+        let world = app.world_mut();
+        let entity = spawn_design(world, "grid", quad_grid(3, 3, 3.0, 3.0));
+        LoadedDesign {
+            world: std::mem::take(world),
+            entity,
+            label: "grid".into(),
+        }
+    }
+
+    /// Edge length over the longest edge, as an application would register a member scalar.
+    fn relative_length() -> EdgeScalarSource {
+        EdgeScalarSource {
+            name: "length".into(),
+            read: Arc::new(|world, entity| {
+                let mesh = world.get::<PolyMesh>(entity)?;
+                let p = &world.get::<Positions>(entity)?.0;
+                let l: Vec<f64> = mesh.edges().map(|[a, b]| (p[a] - p[b]).length()).collect();
+                let max = l.iter().copied().fold(0.0, f64::max);
+                Some(EdgeScalar {
+                    name: "length".into(),
+                    unit: String::new(),
+                    values: l.iter().map(|v| v / max).collect(),
+                    full_scale: 1.0,
+                })
+            }),
+        }
+    }
+
+    fn sources() -> OverlaySources {
+        let no_data = EdgeScalarSource {
+            name: "none".into(),
+            read: Arc::new(|_, _| None),
+        };
+        let wrong_length = EdgeScalarSource {
+            name: "short".into(),
+            read: Arc::new(|_, _| {
+                Some(EdgeScalar {
+                    values: vec![0.5; 3],
+                    full_scale: 1.0,
+                    ..Default::default()
+                })
+            }),
+        };
+        OverlaySources {
+            edges: vec![relative_length(), no_data, wrong_length],
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn snapshot_carries_registered_edge_scalars() {
+        let (_, _, snapshot) = host_design(design(), &sources()).unwrap();
+        let n = snapshot.mesh.n_edges();
+        assert_eq!(snapshot.edge_scalars.len(), 3, "one slot per source");
+        let s = snapshot.edge_scalars[0].as_ref().expect("length has data");
+        assert_eq!((s.name.as_str(), s.values.len()), ("length", n));
+        // A unit grid: every edge is as long as the longest.
+        assert!(s.values.iter().all(|v| (v - 1.0).abs() < 1e-12), "{s:?}");
+        assert!(snapshot.edge_scalars[1].is_none(), "no data");
+        assert!(snapshot.edge_scalars[2].is_none(), "not one value per edge");
+    }
+
+    #[test]
+    fn edits_refresh_the_edge_scalars() {
+        let sources = sources();
+        let (host, mut edits, snapshot) = host_design(design(), &sources).unwrap();
+        let revision = snapshot.revision;
+        // Stretch the corner vertex 0 outwards: its two edges get longer than the rest.
+        edits.state.positions[0] -= DVec3::new(1.0, 1.0, 0.0);
+        edits.dirty.positions = true;
+        let mut world = World::new();
+        world.insert_resource(host);
+        world.insert_resource(edits);
+        world.insert_resource(snapshot);
+        world.insert_resource(sources);
+        world.run_system_once(drive_solver).unwrap();
+        let snapshot = world.resource::<Snapshot>();
+        assert!(snapshot.revision > revision);
+        let s = snapshot.edge_scalars[0].as_ref().unwrap();
+        let at_corner: Vec<f64> = snapshot
+            .mesh
+            .edges()
+            .zip(&s.values)
+            .filter(|([a, b], _)| *a == 0 || *b == 0)
+            .map(|(_, &v)| v)
+            .collect();
+        assert_eq!(at_corner.len(), 2);
+        assert!(at_corner.iter().all(|&v| (v - 1.0).abs() < 1e-12));
+        let shorter = s.values.iter().filter(|&&v| v < 0.99).count();
+        assert_eq!(shorter, s.values.len() - 2, "{:?}", s.values);
+    }
 }

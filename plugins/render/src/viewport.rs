@@ -4,6 +4,7 @@
 use crate::camera::{FrameRequest, OrbitCamera};
 use crate::colormap::{self, STEEL};
 use crate::mesh_build::{Beam, Buffers, beam_buffers, face_buffers, to_vec3};
+use crate::overlays::EdgeScalar;
 use crate::solver_host::Snapshot;
 use bevy::asset::RenderAssetUsages;
 use bevy::camera::visibility::RenderLayers;
@@ -29,6 +30,11 @@ pub struct ViewSettings {
     /// Face colouring: `None` the planarity error, `Some(k)` the k-th face scalar of the
     /// snapshot (falls back to planarity when the design has none).
     pub face_scalar: Option<usize>,
+    /// Faces in one neutral colour instead (so that a member colouring reads on its own).
+    pub plain_faces: bool,
+    /// Member colouring: `None` the axial force, `Some(k)` the k-th edge scalar of the
+    /// snapshot (falls back to the axial force when the design has none).
+    pub edge_scalar: Option<usize>,
 }
 
 impl Default for ViewSettings {
@@ -42,6 +48,8 @@ impl Default for ViewSettings {
             show_loads: true,
             show_crosses: true,
             face_scalar: None,
+            plain_faces: false,
+            edge_scalar: None,
         }
     }
 }
@@ -52,8 +60,44 @@ pub struct LegendInfo {
     pub planarity_max_pct: f64,
     /// Largest |axial force| (kN) when forces are shown.
     pub force_max_kn: Option<f64>,
+    /// The edge scalar the beams are coloured by, when one is.
+    pub member_scalar: Option<MemberLegend>,
     /// Mean edge length of the shown shape, m (sizes glyphs and beams).
     pub mean_edge_length: f32,
+}
+
+/// The legend of a member colouring by an edge scalar (see
+/// [`colormap::member_scalar_color`]).
+#[derive(Debug, Default, Clone, PartialEq)]
+pub struct MemberLegend {
+    pub name: String,
+    pub unit: String,
+    pub full_scale: f64,
+    /// Largest value (NaN ignored; `None` when no member has one).
+    pub max: Option<f64>,
+    /// Members above full scale.
+    pub over: usize,
+    /// Members without a value (NaN).
+    pub missing: usize,
+}
+
+impl MemberLegend {
+    pub fn of(s: &EdgeScalar) -> Self {
+        let max = s
+            .values
+            .iter()
+            .copied()
+            .filter(|v| !v.is_nan())
+            .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))));
+        Self {
+            name: s.name.clone(),
+            unit: s.unit.clone(),
+            full_scale: s.full_scale,
+            max,
+            over: s.values.iter().filter(|&&v| v > s.full_scale).count(),
+            missing: s.values.iter().filter(|v| v.is_nan()).count(),
+        }
+    }
 }
 
 #[derive(Resource)]
@@ -205,26 +249,47 @@ pub(crate) fn update_design_meshes(
         .and_then(|k| snapshot.face_scalars.get(k))
         .and_then(Option::as_ref)
     {
+        _ if settings.plain_faces => face_buffers(mesh, p, |_| colormap::PLAIN_FACE),
         Some(s) => face_buffers(mesh, p, |f| {
             colormap::planarity_color(s.values[f], s.full_scale)
         }),
         None => face_buffers(mesh, p, |f| colormap::planarity_color(errors[f], scale)),
     };
     let mean_edge = mean_edge_length(&snapshot);
+    let member_scalar = settings
+        .edge_scalar
+        .and_then(|k| snapshot.edge_scalars.get(k))
+        .and_then(Option::as_ref);
     let forces = snapshot.axial_forces();
     let fmax = forces.as_deref().map(colormap::max_abs);
+    let (thin, thick) = (0.015 * mean_edge, 0.07 * mean_edge);
+    // A member colouring needs every member visible above the faces (a force's thin floor
+    // is mostly inside them): its radii span a narrower, thicker range.
+    let (scalar_thin, scalar_thick) = (0.028 * mean_edge, 0.055 * mean_edge);
+    let member = |e: usize| -> (f32, colormap::Rgb) {
+        match (member_scalar, &forces, fmax) {
+            (Some(s), _, _) => (
+                colormap::member_scalar_radius(
+                    s.values[e],
+                    s.full_scale,
+                    scalar_thin,
+                    scalar_thick,
+                ),
+                colormap::member_scalar_color(s.values[e], s.full_scale),
+            ),
+            (None, Some(f), Some(m)) => (
+                colormap::force_radius(f[e], m, thin, thick),
+                colormap::force_color(f[e], m),
+            ),
+            _ => (0.025 * mean_edge, STEEL),
+        }
+    };
     let beams: Vec<Beam> = mesh
         .edges()
         .enumerate()
         .filter_map(|(e, [a, b])| {
             let (pa, pb) = (*p.get(a)?, *p.get(b)?);
-            let (radius, color) = match (&forces, fmax) {
-                (Some(f), Some(m)) => (
-                    colormap::force_radius(f[e], m, 0.015 * mean_edge, 0.07 * mean_edge),
-                    colormap::force_color(f[e], m),
-                ),
-                _ => (0.025 * mean_edge, STEEL),
-            };
+            let (radius, color) = member(e);
             Some(Beam {
                 a: to_vec3(pa),
                 b: to_vec3(pb),
@@ -255,6 +320,7 @@ pub(crate) fn update_design_meshes(
     *legend = LegendInfo {
         planarity_max_pct: colormap::max_abs(&errors),
         force_max_kn: fmax,
+        member_scalar: member_scalar.map(MemberLegend::of),
         mean_edge_length: mean_edge,
     };
     state.drawn = Some(key);
@@ -301,5 +367,27 @@ pub(crate) fn fit_camera(
         let aspect = (w - left).max(1) as f32 / h.max(1) as f32;
         *orbit = OrbitCamera::framing(to_vec3(min), to_vec3(max), aspect);
         request.0 = false;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn member_legend_counts_overloaded_and_missing_members() {
+        let s = EdgeScalar {
+            name: "utilization".into(),
+            unit: String::new(),
+            values: vec![0.2, f64::NAN, 1.3, 1.0, f64::NAN, 0.0],
+            full_scale: 1.0,
+        };
+        let m = MemberLegend::of(&s);
+        assert_eq!((m.max, m.over, m.missing), (Some(1.3), 1, 2));
+        let none = MemberLegend::of(&EdgeScalar {
+            values: vec![f64::NAN],
+            ..s
+        });
+        assert_eq!((none.max, none.over, none.missing), (None, 0, 1));
     }
 }

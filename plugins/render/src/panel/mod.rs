@@ -60,7 +60,13 @@ pub(crate) fn side_panel(mut contexts: EguiContexts, mut p: PanelParams, mut com
                 edit::terms(ui, &mut p.edits);
                 edit::loads(ui, &mut p.edits);
                 edit::solver(ui, &mut p.edits);
-                report::display(ui, &mut p.view, &p.legend, &p.snapshot.face_scalars);
+                report::display(
+                    ui,
+                    &mut p.view,
+                    &p.legend,
+                    &p.snapshot.face_scalars,
+                    &p.snapshot.edge_scalars,
+                );
                 report::metrics(ui, &p.snapshot);
                 report::convergence(ui, &p.snapshot);
             });

@@ -2,8 +2,9 @@
 //! and the convergence plot (log₁₀ of each term's RMS residual per iteration).
 
 use crate::colormap::{self, Rgb};
+use crate::overlays::{EdgeScalar, FaceScalar};
 use crate::solver_host::Snapshot;
-use crate::viewport::{LegendInfo, ViewSettings};
+use crate::viewport::{LegendInfo, MemberLegend, ViewSettings};
 use bevy_egui::egui;
 use egui_plot::{Legend, Line, Plot, PlotPoints};
 
@@ -38,11 +39,97 @@ fn legend_bar(ui: &mut egui::Ui, stops: &[(f64, Rgb)], label: impl Fn(f64) -> St
     });
 }
 
+/// A small filled square in `c`, as a legend key.
+fn swatch(ui: &mut egui::Ui, c: Rgb) {
+    let (rect, _) = ui.allocate_exact_size(egui::vec2(14.0, 14.0), egui::Sense::hover());
+    ui.painter().rect_filled(rect, 2.0, color32(c));
+}
+
+/// `value unit`, without a trailing space for a unit-less scalar.
+fn with_unit(v: f64, unit: &str) -> String {
+    if unit.is_empty() {
+        format!("{v:.2}")
+    } else {
+        format!("{v:.2} {unit}")
+    }
+}
+
+/// The legend of beams coloured by an edge scalar: its ramp from 0 to full scale, the
+/// overload and no-value keys with their member counts, and the largest value.
+fn member_legend(ui: &mut egui::Ui, m: &MemberLegend) {
+    let unit = if m.unit.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", m.unit)
+    };
+    let max = m.max.map_or("no values".to_string(), |v| {
+        format!("max now {}", with_unit(v, &m.unit))
+    });
+    ui.label(format!("Beams: {}{unit}, {max}", m.name));
+    let full = m.full_scale;
+    legend_bar(
+        ui,
+        &colormap::legend_stops(0.0, full, 16, |v| colormap::member_scalar_color(v, full)),
+        |v| with_unit(v, &m.unit),
+    );
+    ui.horizontal_wrapped(|ui| {
+        swatch(ui, colormap::OVERLOAD);
+        ui.label(format!(
+            "> {}: {} member(s)",
+            with_unit(full, &m.unit),
+            m.over
+        ));
+        ui.add_space(8.0);
+        swatch(ui, colormap::MISSING);
+        ui.label(format!("no value: {}", m.missing));
+    });
+}
+
+/// The legend of the face colouring (the planarity with its scale slider, or a face scalar).
+fn face_legend(
+    ui: &mut egui::Ui,
+    view: &mut ViewSettings,
+    legend: &LegendInfo,
+    face_scalars: &[Option<FaceScalar>],
+) {
+    if let Some(s) = view
+        .face_scalar
+        .and_then(|k| face_scalars.get(k))
+        .and_then(Option::as_ref)
+    {
+        let max = s.values.iter().copied().fold(0.0, f64::max);
+        ui.label(format!("Faces: {} (max now {max:.2} {})", s.name, s.unit));
+        let full = s.full_scale;
+        legend_bar(
+            ui,
+            &colormap::legend_stops(0.0, full, 16, |v| colormap::planarity_color(v, full)),
+            |v| format!("{v:.2} {}", s.unit),
+        );
+    } else {
+        ui.label(format!(
+            "Faces: planarity error (max now {:.2} %)",
+            legend.planarity_max_pct
+        ));
+        let scale = view.planarity_scale_pct;
+        legend_bar(
+            ui,
+            &colormap::legend_stops(0.0, scale, 16, |v| colormap::planarity_color(v, scale)),
+            |v| format!("{v:.2} %"),
+        );
+        ui.add(
+            egui::Slider::new(&mut view.planarity_scale_pct, 0.05..=20.0)
+                .logarithmic(true)
+                .text("% = red"),
+        );
+    }
+}
+
 pub(super) fn display(
     ui: &mut egui::Ui,
     view: &mut ViewSettings,
     legend: &LegendInfo,
-    face_scalars: &[Option<crate::overlays::FaceScalar>],
+    face_scalars: &[Option<FaceScalar>],
+    edge_scalars: &[Option<EdgeScalar>],
 ) {
     egui::CollapsingHeader::new("Display")
         .default_open(true)
@@ -55,48 +142,48 @@ pub(super) fn display(
                 ui.checkbox(&mut view.show_grid, "grid");
                 ui.checkbox(&mut view.show_crosses, "directions");
             });
-            if face_scalars.iter().any(Option::is_some) {
-                ui.horizontal_wrapped(|ui| {
-                    ui.label("Faces:");
-                    ui.radio_value(&mut view.face_scalar, None, "planarity");
-                    for (k, s) in face_scalars.iter().enumerate() {
-                        if let Some(s) = s {
-                            ui.radio_value(&mut view.face_scalar, Some(k), s.name.as_str());
+            ui.horizontal_wrapped(|ui| {
+                ui.label("Faces:");
+                if ui.radio(view.plain_faces, "plain").clicked() {
+                    view.plain_faces = true;
+                }
+                let planarity = !view.plain_faces && view.face_scalar.is_none();
+                if ui.radio(planarity, "planarity").clicked() {
+                    (view.plain_faces, view.face_scalar) = (false, None);
+                }
+                for (k, s) in face_scalars.iter().enumerate() {
+                    if let Some(s) = s {
+                        let on = !view.plain_faces && view.face_scalar == Some(k);
+                        if ui.radio(on, s.name.as_str()).clicked() {
+                            (view.plain_faces, view.face_scalar) = (false, Some(k));
                         }
+                    }
+                }
+            });
+            if edge_scalars.iter().any(Option::is_some) {
+                ui.horizontal_wrapped(|ui| {
+                    ui.label("Beams:");
+                    let before = view.edge_scalar;
+                    ui.radio_value(&mut view.edge_scalar, None, "axial force");
+                    for (k, s) in edge_scalars.iter().enumerate() {
+                        if let Some(s) = s {
+                            ui.radio_value(&mut view.edge_scalar, Some(k), s.name.as_str());
+                        }
+                    }
+                    // A member colouring is only seen on the beams, and best on plain faces
+                    // (the planarity's reds would compete with it).
+                    if view.edge_scalar != before && view.edge_scalar.is_some() {
+                        view.show_beams = true;
+                        view.plain_faces |= view.face_scalar.is_none();
                     }
                 });
             }
-            if let Some(s) = view
-                .face_scalar
-                .and_then(|k| face_scalars.get(k))
-                .and_then(Option::as_ref)
-            {
-                let max = s.values.iter().copied().fold(0.0, f64::max);
-                ui.label(format!("Faces: {} (max now {max:.2} {})", s.name, s.unit));
-                let full = s.full_scale;
-                legend_bar(
-                    ui,
-                    &colormap::legend_stops(0.0, full, 16, |v| colormap::planarity_color(v, full)),
-                    |v| format!("{v:.2} {}", s.unit),
-                );
-            } else {
-                ui.label(format!(
-                    "Faces: planarity error (max now {:.2} %)",
-                    legend.planarity_max_pct
-                ));
-                let scale = view.planarity_scale_pct;
-                legend_bar(
-                    ui,
-                    &colormap::legend_stops(0.0, scale, 16, |v| {
-                        colormap::planarity_color(v, scale)
-                    }),
-                    |v| format!("{v:.2} %"),
-                );
-                ui.add(
-                    egui::Slider::new(&mut view.planarity_scale_pct, 0.05..=20.0)
-                        .logarithmic(true)
-                        .text("% = red"),
-                );
+            if !view.plain_faces {
+                face_legend(ui, view, legend, face_scalars);
+            }
+            if let Some(m) = &legend.member_scalar {
+                member_legend(ui, m);
+                return;
             }
             match legend.force_max_kn {
                 Some(m) => {
