@@ -9,8 +9,8 @@ use nervi::scene::{Scene, parse_constraint_list};
 use nervi_core::mesh::DVec3;
 use nervi_core::mesh::obj::read_obj;
 use nervi_render::{
-    Cross, CrossField, CrossFieldSource, DesignLoader, FaceScalar, FaceScalarSource, LoadedDesign,
-    OverlaySources, ViewerConfig,
+    Cross, CrossField, CrossFieldSource, DesignLoader, EdgeScalar, EdgeScalarSource, FaceScalar,
+    FaceScalarSource, LoadedDesign, OverlaySources, ViewerConfig,
 };
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -61,7 +61,7 @@ pub fn run(args: ViewArgs) -> Result<(), String> {
         loader: Some(DesignLoader(Arc::new(load))),
         overlays: OverlaySources {
             faces: vec![misalignment_heat_map()],
-            edges: vec![],
+            edges: vec![member_utilization(), member_bending_share()],
             crosses: vec![
                 stress_directions(),
                 curvature_directions(),
@@ -76,6 +76,49 @@ pub fn run(args: ViewArgs) -> Result<(), String> {
         edge_scalar: args.members,
     };
     nervi_render::run_viewer(design, config)
+}
+
+/// Designs up to this size get a live frame analysis (members by utilization or bending
+/// share): at 5,000 vertices one analysis takes about 0.2 s, a frame's budget.
+const LIVE_ANALYSIS_MAX_VERTICES: usize = 5_000;
+
+/// Per member, the S235 utilization of the live frame analysis (red at 1).
+fn member_utilization() -> EdgeScalarSource {
+    let read = Arc::new(|world: &World, entity: Entity| {
+        let r = world.get::<nervi_analysis::FrameResults>(entity)?;
+        Some(EdgeScalar {
+            name: "utilization".into(),
+            unit: String::new(),
+            values: r.solution.members.iter().map(|m| m.utilization).collect(),
+            full_scale: 1.0,
+        })
+    });
+    EdgeScalarSource {
+        name: "utilization".into(),
+        read,
+    }
+}
+
+/// Per member, the share of its strain energy not carried axially, 1 − w_a (red at 0.5).
+fn member_bending_share() -> EdgeScalarSource {
+    let read = Arc::new(|world: &World, entity: Entity| {
+        let r = world.get::<nervi_analysis::FrameResults>(entity)?;
+        Some(EdgeScalar {
+            name: "bending share 1 − w_a".into(),
+            unit: String::new(),
+            values: r
+                .solution
+                .members
+                .iter()
+                .map(|m| 1.0 - m.axial_work_ratio)
+                .collect(),
+            full_scale: 0.5,
+        })
+    });
+    EdgeScalarSource {
+        name: "axial_work".into(),
+        read,
+    }
 }
 
 /// Trials per step in the playground (the headless default is 8).
@@ -107,6 +150,11 @@ fn load(path: &Path) -> Result<LoadedDesign, String> {
     scene.settings.max_trials = scene.settings.max_trials.min(INTERACTIVE_TRIALS);
     let mut app = nervi::headless_app();
     let entity = scene.spawn(app.world_mut());
+    if scene.data.mesh.n_vertices() <= LIVE_ANALYSIS_MAX_VERTICES {
+        app.world_mut()
+            .entity_mut(entity)
+            .insert(nervi_analysis::FrameAnalysis::default());
+    }
     Ok(LoadedDesign {
         world: std::mem::take(app.world_mut()),
         entity,
