@@ -285,3 +285,56 @@ pub fn run_align(
     }));
     Ok(())
 }
+
+/// `nervi bench analysis`: the frame analysis of an N × N quad dome (N = 100: 10,201 vertices,
+/// 20,200 members, rigid joints, boundary pinned, 1.5 kN/m² plus the sections' weight), and
+/// optionally its fully stressed sizing. One JSON line with the timings (ms) and sizes.
+pub fn run_analysis(grid: usize, size: bool, mut line: impl FnMut(Value)) -> Result<(), String> {
+    use nervi_analysis::{FrameAnalysis, FrameSettings, Sizing};
+    use nervi_core::mesh::primitives::{dome_height, lift, quad_grid};
+    use nervi_core::schema::{Loads, Support, Supports};
+    let span = 0.5 * grid as f64;
+    let mut data = quad_grid(grid, grid, span, span);
+    lift(&mut data, dome_height(span, span, 0.2 * span));
+    let supports = Supports::boundary(&data.mesh, Support::Fixed);
+    let loads = Loads {
+        area_kn_per_m2: 1.5,
+        ..Default::default()
+    };
+    let settings = FrameAnalysis {
+        frame: FrameSettings::default(),
+        sizing: size.then(Sizing::default),
+    };
+    let t = std::time::Instant::now();
+    let r = nervi_analysis::run(
+        &data.mesh,
+        &data.positions,
+        Some(&supports),
+        Some(&loads),
+        None,
+        &settings,
+    )?;
+    let total_ms = t.elapsed().as_secs_f64() * 1e3;
+    let s = &r.solution;
+    line(json!({
+        "grid": grid,
+        "vertices": data.mesh.n_vertices(),
+        "members": r.model.members.len(),
+        "free_dofs": s.free_dofs,
+        "factor_nnz": s.factor_nnz,
+        "sizing": size,
+        "sizing_iterations": r.sizing.as_ref().map(|z| z.iterations),
+        "total_ms": total_ms,
+        "last_analysis_ms": {
+            "symbolic": s.timings.symbolic_ms,
+            "assembly": s.timings.assembly_ms,
+            "factor": s.timings.factor_ms,
+            "solve": s.timings.solve_ms,
+            "total_without_symbolic": s.timings.total_ms,
+        },
+        "axial_work_ratio": s.axial_work_ratio,
+        "max_utilization": s.max_utilization,
+        "energy_balance_rel": (s.strain_energy - s.external_work).abs() / s.strain_energy,
+    }));
+    Ok(())
+}

@@ -2,6 +2,7 @@
 //! This crate is the application: the plugin group, scene files, the headless solve and the
 //! benchmarks behind the `nervi` binary.
 
+pub mod analyze_cmd;
 pub mod bench;
 pub mod pipeline_cmd;
 pub mod pipeline_plot;
@@ -22,6 +23,8 @@ impl PluginGroup for NerviPlugins {
             .add(nervi_equilibrium::NerviEquilibriumPlugin)
             // After equilibrium: the alignment reads the force densities it declares.
             .add(nervi_alignment::NerviAlignmentPlugin)
+            // Acts only on designs with a `FrameAnalysis`.
+            .add(nervi_analysis::FrameAnalysisPlugin)
     }
 }
 

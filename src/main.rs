@@ -93,6 +93,9 @@ enum Command {
     },
     /// Remesh a surface into quads along principal curvature (or a given) field.
     Remesh(nervi::remesh_cmd::RemeshArgs),
+    /// Frame analysis of the gridshell: displacements, member forces, utilization (S235),
+    /// axial work ratio, steel mass; optionally sized.
+    Analyze(nervi::analyze_cmd::AnalyzeArgs),
     /// The thesis workflows end to end.
     Pipeline {
         #[command(subcommand)]
@@ -143,6 +146,14 @@ enum Bench {
         /// auto, amd or nested_dissection.
         #[arg(long, default_value = "auto")]
         ordering: String,
+    },
+    /// Frame analysis of an N × N quad dome (N = 100: 10,201 vertices, 20,200 members).
+    Analysis {
+        #[arg(long, default_value_t = 100)]
+        grid: usize,
+        /// Also run the fully stressed sizing.
+        #[arg(long)]
+        size: bool,
     },
     /// Quad remeshing of the analytic 12 m × 8 m roof on N × 2N/3 cells (N = 122: 19,764 triangles).
     Remesh {
@@ -250,6 +261,14 @@ fn run(cli: Cli) -> Result<(), String> {
             println!("{v}")
         }),
         Command::Bench {
+            what: Bench::Analysis { grid, size },
+        } => {
+            if grid == 0 {
+                return Err("--grid must be positive".into());
+            }
+            nervi::bench::run_analysis(grid, size, |v| println!("{v}"))
+        }
+        Command::Bench {
             what: Bench::Remesh { grid, edge },
         } => {
             println!("{}", nervi::remesh_cmd::bench(grid, edge)?);
@@ -273,6 +292,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 .into(),
         ),
         Command::Remesh(args) => nervi::remesh_cmd::run(args),
+        Command::Analyze(args) => nervi::analyze_cmd::run(args),
     }
 }
 

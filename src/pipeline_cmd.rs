@@ -7,6 +7,10 @@
 //!    aligned surface, supported boundary vertices gliding along the boundary (heights kept)
 //!    and corners fixed, the input's loads.
 //!
+//! 4. Frame analysis of the post-optimized gridshell (`nervi_analysis`, default sections and
+//!    settings as `nervi analyze`): axial work ratio, utilization, steel mass; its members go
+//!    to `members.csv`.
+//!
 //! Every stage's mesh, the post-optimization scene, `report.json` and `report.png` (the three
 //! stages in plan and the convergence plots) go to the output folder.
 
@@ -216,12 +220,27 @@ pub fn run_align(args: AlignPipelineArgs) -> Result<(), String> {
         "metrics": metrics.0.iter().map(|m| (m.key.clone(), json!(m.value))).collect::<serde_json::Map<_, _>>(),
         "trace": trace(&per_step, &["planarity_max_pct", "equilibrium_mean_pct"]),
     });
+    let mut app = app;
+    let t = Instant::now();
+    let frame =
+        crate::analyze_cmd::analyse_design(&mut app, e, &nervi_analysis::FrameAnalysis::default())
+            .map_err(|m| format!("4. frame analysis of the post-optimized mesh: {m}"))?;
+    let frame_s = t.elapsed().as_secs_f64();
+    print!("4. frame analysis\n{}", crate::analyze_cmd::table(&frame));
+    std::fs::write(
+        dir.join("members.csv"),
+        crate::analyze_cmd::members_csv(&frame),
+    )
+    .map_err(|e| format!("{}: cannot write: {e}", dir.join("members.csv").display()))?;
+    let mut frame_json = crate::analyze_cmd::metrics_json(&frame);
+    frame_json["seconds"] = json!(frame_s);
     let report_json = json!({
         "input": args.scene.display().to_string(),
         "edge": args.edge,
         "align": align_json,
         "remesh": { "seconds": remesh_s, "metrics": crate::remesh_cmd::metrics_json(&remeshed.metrics) },
         "post": post_json,
+        "frame_analysis": frame_json,
         "criteria_met": met_at.is_some(),
     });
     crate::pipeline_plot::write_report_png(

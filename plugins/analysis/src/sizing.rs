@@ -2,6 +2,11 @@
 //! section scaled by the smallest s ≥ 1 with utilization ≤ 1 under its current forces
 //! (|N|/(s²A fy) + (|My|/Wy + |Mz|/Wz)/(s³ fy) = 1), then the frame is analysed again with the
 //! new stiffnesses and weights, until no member changes by more than the tolerance.
+//!
+//! In an indeterminate frame force follows stiffness, and pure fully stressed resizing can
+//! cycle (measured: fair, unoptimized roofs still moving after 20 rounds). After
+//! [`Sizing::free_iterations`] rounds a member's scale may therefore only grow: the sequence
+//! is then monotone and stops; members that lost force keep their larger section.
 
 use crate::model::FrameModel;
 use crate::solve::{AnalysisError, FrameSolution, FrameSolver, MemberResult};
@@ -10,6 +15,8 @@ use crate::solve::{AnalysisError, FrameSolution, FrameSolver, MemberResult};
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sizing {
     pub max_iterations: usize,
+    /// Rounds in which a section may also shrink.
+    pub free_iterations: usize,
     /// Largest relative change of a member's scale that counts as converged.
     pub tolerance: f64,
 }
@@ -17,7 +24,8 @@ pub struct Sizing {
 impl Default for Sizing {
     fn default() -> Self {
         Self {
-            max_iterations: 20,
+            max_iterations: 30,
+            free_iterations: 5,
             tolerance: 0.01,
         }
     }
@@ -54,7 +62,10 @@ pub fn size(base: &FrameModel, sizing: &Sizing) -> Result<SizingReport, Analysis
             .zip(&solution.members)
             .zip(&scales)
             .map(|((m, r), &old)| {
-                let s = required_scale(&m.section.properties(), r, fy);
+                let mut s = required_scale(&m.section.properties(), r, fy);
+                if iterations > sizing.free_iterations {
+                    s = s.max(old);
+                }
                 change = change.max((s - old).abs() / old);
                 s
             })

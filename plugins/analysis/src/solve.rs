@@ -127,6 +127,9 @@ impl FrameSolution {
 /// real ones are ≥ 1e-10 even for slender 100-member cantilevers, round-off modes ~1e-16.
 const MECHANISM_EIGENVALUE: f64 = 1e-12;
 
+/// Rounds of inverse iteration for the lowest mode.
+const INVERSE_ITERATIONS: usize = 2;
+
 /// The stiffness matrix of one model's free DOFs, its pattern and factor (reusable while the
 /// connectivity and supports stay: the sizing loop changes only sections).
 pub struct FrameSolver {
@@ -351,7 +354,8 @@ impl FrameSolver {
             .collect();
         let mut kx = vec![0.0; n];
         let mut lambda = f64::INFINITY;
-        for _ in 0..4 {
+        // A zero-energy mode grows by ~1/λ per round: two rounds separate it from real ones.
+        for _ in 0..INVERSE_ITERATIONS {
             let mut y: Vec<f64> = x.iter().zip(diag).map(|(x, d)| x * d).collect();
             self.factor.solve_in_place(&mut y);
             let norm = y

@@ -15,33 +15,47 @@ impl SymmetricPattern {
     /// order, repeats allowed (they share a slot; every diagonal slot exists), and for each
     /// entry the index of its slot in the values array.
     pub fn from_entries(n: usize, entries: &[(usize, usize)]) -> (Self, Vec<usize>) {
-        let mut keyed: Vec<(usize, usize, usize)> = entries
-            .iter()
-            .enumerate()
-            .map(|(k, &(i, j))| {
-                let (i, j) = if i >= j { (i, j) } else { (j, i) };
-                assert!(i < n, "entry ({i}, {j}) outside a {n} × {n} matrix");
-                (j, i, k)
-            })
-            .chain((0..n).map(|j| (j, j, usize::MAX)))
-            .collect();
-        keyed.sort_unstable();
-        let mut col_ptr = vec![0usize; n + 1];
-        let mut row_idx = Vec::new();
-        let mut slot = vec![0usize; entries.len()];
-        let mut last = None;
-        for &(j, i, k) in &keyed {
-            if last != Some((j, i)) {
-                last = Some((j, i));
-                row_idx.push(i);
-                col_ptr[j + 1] += 1;
-            }
-            if k != usize::MAX {
-                slot[k] = row_idx.len() - 1;
-            }
+        // Bucket by column (counting sort), then sort each short column by row: linear in the
+        // entries, where one global sort of a million entries took most of an analysis.
+        let mut start = vec![0usize; n + 2];
+        for &(i, j) in entries {
+            let (i, j) = if i >= j { (i, j) } else { (j, i) };
+            assert!(i < n, "entry ({i}, {j}) outside a {n} × {n} matrix");
+            start[j + 2] += 1;
         }
         for j in 0..n {
-            col_ptr[j + 1] += col_ptr[j];
+            start[j + 2] += 1; // the diagonal
+            start[j + 2] += start[j + 1];
+        }
+        let mut bucket = vec![(0usize, usize::MAX); start[n + 1]];
+        let fill = &mut start[1..];
+        for j in 0..n {
+            bucket[fill[j]] = (j, usize::MAX);
+            fill[j] += 1;
+        }
+        for (k, &(i, j)) in entries.iter().enumerate() {
+            let (i, j) = if i >= j { (i, j) } else { (j, i) };
+            bucket[fill[j]] = (i, k);
+            fill[j] += 1;
+        }
+        // Now start[j]..start[j + 1] is column j's bucket.
+        let mut col_ptr = vec![0usize; n + 1];
+        let mut row_idx = Vec::with_capacity(bucket.len());
+        let mut slot = vec![0usize; entries.len()];
+        for j in 0..n {
+            let col = &mut bucket[start[j]..start[j + 1]];
+            col.sort_unstable();
+            let mut last = usize::MAX;
+            for &(i, k) in col.iter() {
+                if i != last {
+                    row_idx.push(i);
+                    last = i;
+                }
+                if k != usize::MAX {
+                    slot[k] = row_idx.len() - 1;
+                }
+            }
+            col_ptr[j + 1] = row_idx.len();
         }
         (
             Self {

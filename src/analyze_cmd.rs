@@ -1,0 +1,259 @@
+//! `nervi analyze SCENE.toml|MESH.obj|MODEL.json`: the frame analysis of a gridshell
+//! (`nervi_analysis`), optionally after solving the scene, with the model, member and metric
+//! outputs.
+
+use crate::scene::{DEFAULT_LOADS, Scene};
+use nervi_analysis::{
+    FrameAnalysis, FrameAnalysisFailed, FrameModel, FrameResults, FrameSettings, Joints, Section,
+    SelfWeight, Sizing, SupportCondition,
+};
+use nervi_core::mesh::obj::read_obj;
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct AnalyzeArgs {
+    /// Scene (.toml: its supports and loads), mesh (.obj: boundary fixed, the default loads)
+    /// or a frame model written by --model (.json).
+    pub input: PathBuf,
+    /// Solve the scene first (its constraints, up to --iterations steps).
+    #[arg(long)]
+    pub solve: bool,
+    /// Steps for --solve (default: the scene's).
+    #[arg(long)]
+    pub iterations: Option<usize>,
+    /// Member section in mm: `rhs HxBxT`, `rect HxB`, `chs DxT`, `circle D` (H along the node
+    /// axis); with --size, the minimum section.
+    #[arg(long, default_value = "rhs 120x60x5")]
+    pub section: String,
+    /// rigid or pinned joints.
+    #[arg(long, default_value = "rigid")]
+    pub joints: String,
+    /// What held vertices restrain: pinned (translations) or clamped (all six DOFs).
+    #[arg(long, default_value = "pinned")]
+    pub supports: String,
+    /// Whose self-weight: sections (ρgA, replaces the scene's kN/m) or scene.
+    #[arg(long, default_value = "sections")]
+    pub self_weight: String,
+    /// Fully stressed sizing (S235), iterated with the analysis.
+    #[arg(long)]
+    pub size: bool,
+    /// Write the metrics as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write the members (CSV: edge, nodes, length, section, N, Vy, Vz, T, My, Mz,
+    /// utilization, axial work ratio).
+    #[arg(long)]
+    pub members: Option<PathBuf>,
+    /// Write the whole model (JSON, format `nervi-frame-1`, see README).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+}
+
+fn parse_settings(a: &AnalyzeArgs) -> Result<FrameAnalysis, String> {
+    let joints = match a.joints.as_str() {
+        "rigid" => Joints::Rigid,
+        "pinned" => Joints::Pinned,
+        o => return Err(format!("--joints `{o}`: rigid or pinned")),
+    };
+    let supports = match a.supports.as_str() {
+        "pinned" => SupportCondition::Pinned,
+        "clamped" => SupportCondition::Clamped,
+        o => return Err(format!("--supports `{o}`: pinned or clamped")),
+    };
+    let self_weight = match a.self_weight.as_str() {
+        "sections" => SelfWeight::Sections,
+        "scene" => SelfWeight::Scene,
+        o => return Err(format!("--self-weight `{o}`: sections or scene")),
+    };
+    Ok(FrameAnalysis {
+        frame: FrameSettings {
+            section: Section::parse(&a.section)?,
+            joints,
+            supports,
+            self_weight,
+            ..Default::default()
+        },
+        sizing: a.size.then(Sizing::default),
+    })
+}
+
+pub fn run(args: AnalyzeArgs) -> Result<(), String> {
+    let settings = parse_settings(&args)?;
+    let ext = args
+        .input
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("");
+    let results = if ext == "json" {
+        if args.solve {
+            return Err("--solve needs a scene or mesh, not a frame model".into());
+        }
+        let text = std::fs::read_to_string(&args.input)
+            .map_err(|e| format!("{}: {e}", args.input.display()))?;
+        let v: Value =
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", args.input.display()))?;
+        let model =
+            FrameModel::from_json(&v).map_err(|e| format!("{}: {e}", args.input.display()))?;
+        analyse_model(model, settings.sizing)?
+    } else {
+        let scene = load(&args.input)?;
+        analyse_scene(&scene, &settings, args.solve, args.iterations)?
+    };
+    print!("{}", table(&results));
+    if let Some(p) = &args.json {
+        write(
+            p,
+            &serde_json::to_string_pretty(&metrics_json(&results)).unwrap(),
+        )?;
+    }
+    if let Some(p) = &args.members {
+        write(p, &members_csv(&results))?;
+    }
+    if let Some(p) = &args.model {
+        write(
+            p,
+            &serde_json::to_string_pretty(&results.model.to_json()).unwrap(),
+        )?;
+    }
+    Ok(())
+}
+
+fn load(path: &Path) -> Result<Scene, String> {
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("toml") => Scene::load(path).map_err(|e| e.to_string()),
+        Some("obj") => {
+            let data = read_obj(path).map_err(|e| e.to_string())?;
+            let name = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let mut scene = Scene::from_mesh(&name, data, vec![])?;
+            (scene.loads.self_weight_kn_per_m, scene.loads.area_kn_per_m2) = DEFAULT_LOADS;
+            Ok(scene)
+        }
+        _ => Err(format!(
+            "{}: expected a scene (.toml), a mesh (.obj) or a frame model (.json)",
+            path.display()
+        )),
+    }
+}
+
+/// The scene's design (solved first when asked), analysed through the ECS plugin.
+pub fn analyse_scene(
+    scene: &Scene,
+    settings: &FrameAnalysis,
+    solve: bool,
+    iterations: Option<usize>,
+) -> Result<FrameResults, String> {
+    let mut app = crate::headless_app();
+    let world = app.world_mut();
+    let e = scene.spawn(world);
+    if solve {
+        if scene.constraints.is_empty() {
+            return Err(format!("{}: --solve needs constraints", scene.name));
+        }
+        let n = iterations.unwrap_or(scene.settings.max_iterations);
+        nervi_core::solver::solve(world, e, n, |_, _| {})
+            .map_err(|e| format!("solver failed: {e}"))?;
+    }
+    analyse_design(&mut app, e, settings)
+}
+
+/// Runs the analysis plugin on design `e` of `app` once and returns its results.
+pub fn analyse_design(
+    app: &mut bevy_app::App,
+    e: bevy_ecs::entity::Entity,
+    settings: &FrameAnalysis,
+) -> Result<FrameResults, String> {
+    app.world_mut().entity_mut(e).insert(settings.clone());
+    app.world_mut().run_schedule(bevy_app::PostUpdate);
+    let world = app.world();
+    if let Some(f) = world.get::<FrameAnalysisFailed>(e) {
+        return Err(format!("frame analysis: {}", f.0));
+    }
+    world
+        .get::<FrameResults>(e)
+        .cloned()
+        .ok_or_else(|| "frame analysis: the analysis plugin did not run".into())
+}
+
+fn analyse_model(model: FrameModel, sizing: Option<Sizing>) -> Result<FrameResults, String> {
+    match sizing {
+        None => {
+            let solution =
+                nervi_analysis::analyze(&model).map_err(|e| format!("frame analysis: {e}"))?;
+            Ok(FrameResults {
+                model,
+                solution,
+                sizing: None,
+            })
+        }
+        Some(s) => {
+            let r = nervi_analysis::sizing::size(&model, &s)
+                .map_err(|e| format!("frame analysis: {e}"))?;
+            Ok(FrameResults {
+                model: r.model.clone(),
+                solution: r.solution.clone(),
+                sizing: Some(r),
+            })
+        }
+    }
+}
+
+/// The metrics as an aligned text table.
+pub fn table(r: &FrameResults) -> String {
+    let mut s = String::new();
+    for (_, label, value, unit) in r.metrics() {
+        s.push_str(&format!("{label:<28} {value:>14.6} {unit}\n"));
+    }
+    s
+}
+
+/// Metrics, timings and per-member figures as JSON.
+pub fn metrics_json(r: &FrameResults) -> Value {
+    let mut metrics = serde_json::Map::new();
+    for (key, _, value, _) in r.metrics() {
+        metrics.insert(key.into(), json!(value));
+    }
+    let t = r.solution.timings;
+    json!({
+        "metrics": metrics,
+        "joints": r.model.joints,
+        "free_dofs": r.solution.free_dofs,
+        "factor_nnz": r.solution.factor_nnz,
+        "timings_ms": {"assembly": t.assembly_ms, "symbolic": t.symbolic_ms, "factor": t.factor_ms, "solve": t.solve_ms, "total": t.total_ms},
+        "member_axial_work_ratio": r.solution.members.iter().map(|m| m.axial_work_ratio).collect::<Vec<_>>(),
+        "member_utilization": r.solution.members.iter().map(|m| m.utilization).collect::<Vec<_>>(),
+    })
+}
+
+/// One CSV row per member.
+pub fn members_csv(r: &FrameResults) -> String {
+    let mut s = String::from(
+        "edge,a,b,length_m,section,area_mm2,n_kn,vy_kn,vz_kn,t_knm,my_knm,mz_knm,utilization,axial_work_ratio\n",
+    );
+    for (i, (m, res)) in r.model.members.iter().zip(&r.solution.members).enumerate() {
+        s.push_str(&format!(
+            "{i},{},{},{:.6},{},{:.3},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}\n",
+            m.nodes[0],
+            m.nodes[1],
+            res.length,
+            m.section.label(),
+            m.section.properties().a * 1e6,
+            res.n,
+            res.vy,
+            res.vz,
+            res.t,
+            res.my,
+            res.mz,
+            res.utilization,
+            res.axial_work_ratio
+        ));
+    }
+    s
+}
+
+fn write(path: &Path, text: &str) -> Result<(), String> {
+    std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))
+}
