@@ -357,9 +357,10 @@ mod gridshell {
     use crate::solve::analyze;
     use crate::{FrameAnalysis, FrameAnalysisFailed, FrameAnalysisPlugin, FrameResults};
     use bevy_app::App;
+    use nervi_core::mesh::DVec3;
     use nervi_core::mesh::MeshData;
     use nervi_core::mesh::primitives::{dome_height, lift, quad_grid};
-    use nervi_core::schema::{Loads, Positions, Support, Supports};
+    use nervi_core::schema::{Loads, NodeAxes, Positions, Support, Supports};
 
     /// A 12 m square quad dome of 2.5 m rise, boundary held, 1.5 kN/m² on top of the steel.
     fn dome(n: usize) -> (MeshData, Supports, Loads) {
@@ -425,6 +426,44 @@ mod gridshell {
         let axial: f64 = r.members.iter().map(|m| m.energy.axial).sum();
         assert!(rel(r.axial_work_ratio, axial / r.strain_energy) < 1e-12);
         assert!(r.axial_work_ratio > 0.0 && r.axial_work_ratio < 1.0);
+    }
+
+    #[test]
+    fn members_follow_the_node_axes_when_the_design_has_them() {
+        let (d, s, l) = dome(4);
+        let n = d.mesh.n_vertices();
+        let axes = NodeAxes(vec![DVec3::X; n]);
+        let m = frame_model(
+            &d.mesh,
+            &d.positions,
+            Some(&s),
+            Some(&l),
+            Some(&axes),
+            &FrameSettings::default(),
+        )
+        .unwrap();
+        assert!(m.members.iter().all(|m| m.local_z == [2.0, 0.0, 0.0]));
+        let normals = frame_model(
+            &d.mesh,
+            &d.positions,
+            Some(&s),
+            Some(&l),
+            None,
+            &FrameSettings::default(),
+        )
+        .unwrap();
+        assert!(normals.members.iter().all(|m| m.local_z[2] > 0.0));
+        let short = NodeAxes(vec![DVec3::X; n - 1]);
+        let err = frame_model(
+            &d.mesh,
+            &d.positions,
+            Some(&s),
+            Some(&l),
+            Some(&short),
+            &FrameSettings::default(),
+        )
+        .unwrap_err();
+        assert!(err.contains("node axes"), "{err}");
     }
 
     #[test]
