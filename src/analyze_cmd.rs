@@ -2,11 +2,8 @@
 //! (`nervi_analysis`), optionally after solving the scene, with the model, member and metric
 //! outputs.
 
-use crate::scene::{DEFAULT_LOADS, Scene};
-use nervi_analysis::{
-    FrameAnalysis, FrameAnalysisFailed, FrameModel, FrameResults, FrameSettings, Joints, Section,
-    SelfWeight, Sizing, SupportCondition,
-};
+use crate::scene::{DEFAULT_LOADS, FrameSpec, Scene};
+use nervi_analysis::{FrameAnalysis, FrameAnalysisFailed, FrameModel, FrameResults, Sizing};
 use nervi_core::mesh::obj::read_obj;
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
@@ -23,18 +20,21 @@ pub struct AnalyzeArgs {
     #[arg(long)]
     pub iterations: Option<usize>,
     /// Member section in mm: `rhs HxBxT`, `rect HxB`, `chs DxT`, `circle D` (H along the node
-    /// axis); with --size, the minimum section.
-    #[arg(long, default_value = "rhs 120x60x5")]
-    pub section: String,
-    /// rigid or pinned joints.
-    #[arg(long, default_value = "rigid")]
-    pub joints: String,
-    /// What held vertices restrain: pinned (translations) or clamped (all six DOFs).
-    #[arg(long, default_value = "pinned")]
-    pub supports: String,
-    /// Whose self-weight: sections (ρgA, replaces the scene's kN/m) or scene.
-    #[arg(long, default_value = "sections")]
-    pub self_weight: String,
+    /// axis); with --size, the minimum section. Default: the scene's `[frame]`, else rhs 120x60x5.
+    #[arg(long)]
+    pub section: Option<String>,
+    /// Section of the boundary members (edge beams).
+    #[arg(long)]
+    pub boundary_section: Option<String>,
+    /// rigid (default) or pinned joints.
+    #[arg(long)]
+    pub joints: Option<String>,
+    /// What held vertices restrain: pinned (translations, default) or clamped (all six DOFs).
+    #[arg(long)]
+    pub supports: Option<String>,
+    /// Whose self-weight: sections (ρgA, replaces the scene's kN/m; default) or scene.
+    #[arg(long)]
+    pub self_weight: Option<String>,
     /// Fully stressed sizing (S235), iterated with the analysis.
     #[arg(long)]
     pub size: bool,
@@ -50,36 +50,21 @@ pub struct AnalyzeArgs {
     pub model: Option<PathBuf>,
 }
 
-fn parse_settings(a: &AnalyzeArgs) -> Result<FrameAnalysis, String> {
-    let joints = match a.joints.as_str() {
-        "rigid" => Joints::Rigid,
-        "pinned" => Joints::Pinned,
-        o => return Err(format!("--joints `{o}`: rigid or pinned")),
-    };
-    let supports = match a.supports.as_str() {
-        "pinned" => SupportCondition::Pinned,
-        "clamped" => SupportCondition::Clamped,
-        o => return Err(format!("--supports `{o}`: pinned or clamped")),
-    };
-    let self_weight = match a.self_weight.as_str() {
-        "sections" => SelfWeight::Sections,
-        "scene" => SelfWeight::Scene,
-        o => return Err(format!("--self-weight `{o}`: sections or scene")),
-    };
-    Ok(FrameAnalysis {
-        frame: FrameSettings {
-            section: Section::parse(&a.section)?,
-            joints,
-            supports,
-            self_weight,
-            ..Default::default()
-        },
-        sizing: a.size.then(Sizing::default),
-    })
+/// The flags as a `[frame]` table that overrides the scene's.
+fn overrides(a: &AnalyzeArgs) -> FrameSpec {
+    FrameSpec {
+        section: a.section.clone(),
+        boundary_section: a.boundary_section.clone(),
+        joints: a.joints.clone(),
+        supports: a.supports.clone(),
+        self_weight: a.self_weight.clone(),
+        size: a.size,
+        members: vec![],
+    }
 }
 
 pub fn run(args: AnalyzeArgs) -> Result<(), String> {
-    let settings = parse_settings(&args)?;
+    let flags = overrides(&args);
     let ext = args
         .input
         .extension()
@@ -95,9 +80,24 @@ pub fn run(args: AnalyzeArgs) -> Result<(), String> {
             serde_json::from_str(&text).map_err(|e| format!("{}: {e}", args.input.display()))?;
         let model =
             FrameModel::from_json(&v).map_err(|e| format!("{}: {e}", args.input.display()))?;
-        analyse_model(model, settings.sizing)?
+        if flags
+            != (FrameSpec {
+                size: flags.size,
+                ..Default::default()
+            })
+        {
+            return Err(
+                "a frame model carries its own sections, joints and supports: only --size applies"
+                    .into(),
+            );
+        }
+        analyse_model(model, args.size.then(Sizing::default))?
     } else {
         let scene = load(&args.input)?;
+        let settings = scene
+            .frame
+            .settings(&flags)
+            .map_err(|e| format!("{}: {e}", args.input.display()))?;
         analyse_scene(&scene, &settings, args.solve, args.iterations)?
     };
     print!("{}", table(&results));
@@ -223,6 +223,8 @@ pub fn metrics_json(r: &FrameResults) -> Value {
         "free_dofs": r.solution.free_dofs,
         "factor_nnz": r.solution.factor_nnz,
         "timings_ms": {"assembly": t.assembly_ms, "symbolic": t.symbolic_ms, "factor": t.factor_ms, "solve": t.solve_ms, "total": t.total_ms},
+        "displacements": r.solution.displacements,
+        "reactions": r.model.supports.iter().map(|s| json!({"node": s.node, "reaction": r.solution.reactions[s.node]})).collect::<Vec<_>>(),
         "member_axial_work_ratio": r.solution.members.iter().map(|m| m.axial_work_ratio).collect::<Vec<_>>(),
         "member_utilization": r.solution.members.iter().map(|m| m.utilization).collect::<Vec<_>>(),
     })

@@ -52,6 +52,9 @@ pub struct SceneFile {
     pub handles: Vec<HandleSpec>,
     #[serde(default, skip_serializing_if = "AnalysisSpec::is_empty")]
     pub analysis: AnalysisSpec,
+    /// The frame model of `nervi analyze` (and the playground's live analysis).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frame: Option<FrameSpec>,
     /// Constraint tables, e.g. `[equilibrium]`, and anything misspelt (an error later).
     #[serde(flatten)]
     pub tables: BTreeMap<String, toml::Value>,
@@ -161,6 +164,84 @@ impl AnalysisSpec {
     }
 }
 
+/// `[frame]`: sections (mm, e.g. `rhs 120x60x5`), joints, supports, self-weight and sizing
+/// of the frame analysis; `nervi analyze`'s flags override them.
+#[derive(Debug, Clone, Deserialize, Serialize, Default, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FrameSpec {
+    pub section: Option<String>,
+    /// Section of the members on the mesh boundary (edge beams).
+    pub boundary_section: Option<String>,
+    /// `rigid` or `pinned`.
+    pub joints: Option<String>,
+    /// `pinned` or `clamped`.
+    pub supports: Option<String>,
+    /// `sections` or `scene`.
+    pub self_weight: Option<String>,
+    /// Fully stressed sizing.
+    #[serde(default)]
+    pub size: bool,
+    /// Sections of single members, by their end vertices.
+    #[serde(default)]
+    pub members: Vec<FrameMemberSpec>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FrameMemberSpec {
+    /// End vertices of each member, e.g. `[[0, 1], [1, 2]]`.
+    pub members: Vec<[usize; 2]>,
+    pub section: String,
+}
+
+impl FrameSpec {
+    /// The analysis settings, with `overrides` (`nervi analyze`'s flags) taking precedence.
+    pub fn settings(&self, overrides: &FrameSpec) -> Result<nervi_analysis::FrameAnalysis, String> {
+        use nervi_analysis::{
+            FrameAnalysis, FrameSettings, Joints, Section, SelfWeight, Sizing, SupportCondition,
+        };
+        let pick = |o: &Option<String>, s: &Option<String>| o.clone().or_else(|| s.clone());
+        let mut f = FrameSettings::default();
+        if let Some(s) = pick(&overrides.section, &self.section) {
+            f.section = Section::parse(&s)?;
+        }
+        if let Some(s) = pick(&overrides.boundary_section, &self.boundary_section) {
+            f.boundary_section =
+                Some(Section::parse(&s).map_err(|e| format!("boundary_section: {e}"))?);
+        }
+        if let Some(j) = pick(&overrides.joints, &self.joints) {
+            f.joints = match j.as_str() {
+                "rigid" => Joints::Rigid,
+                "pinned" => Joints::Pinned,
+                o => return Err(format!("joints `{o}`: rigid or pinned")),
+            };
+        }
+        if let Some(j) = pick(&overrides.supports, &self.supports) {
+            f.supports = match j.as_str() {
+                "pinned" => SupportCondition::Pinned,
+                "clamped" => SupportCondition::Clamped,
+                o => return Err(format!("supports `{o}`: pinned or clamped")),
+            };
+        }
+        if let Some(j) = pick(&overrides.self_weight, &self.self_weight) {
+            f.self_weight = match j.as_str() {
+                "sections" => SelfWeight::Sections,
+                "scene" => SelfWeight::Scene,
+                o => return Err(format!("self_weight `{o}`: sections or scene")),
+            };
+        }
+        for m in self.members.iter().chain(&overrides.members) {
+            let section = Section::parse(&m.section)?;
+            f.member_sections
+                .extend(m.members.iter().map(|&ab| (ab, section)));
+        }
+        Ok(FrameAnalysis {
+            frame: f,
+            sizing: (self.size || overrides.size).then(Sizing::default),
+        })
+    }
+}
+
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct HandleSpec {
@@ -178,6 +259,8 @@ pub struct Scene {
     pub loads: Loads,
     pub handles: Handles,
     pub curvature: Option<CurvatureAnalysis>,
+    /// The `[frame]` table (checked when loaded: sections parse, members are edges).
+    pub frame: FrameSpec,
     pub constraints: Vec<(String, f64)>,
     /// The settings table of each constraint that has one (as JSON for the registry).
     pub tables: BTreeMap<String, serde_json::Value>,
@@ -306,6 +389,19 @@ impl Scene {
             .map(CurvatureAnalysis::new)
             .transpose()
             .map_err(|e| invalid(file, format!("[analysis] curvature_radius: {e}")))?;
+        let frame = spec.frame.clone().unwrap_or_default();
+        let frame_settings = frame
+            .settings(&FrameSpec::default())
+            .map_err(|m| invalid(file, format!("[frame] {m}")))?;
+        nervi_analysis::frame_model(
+            &data.mesh,
+            &data.positions,
+            None,
+            None,
+            None,
+            &frame_settings.frame,
+        )
+        .map_err(|m| invalid(file, format!("[frame] {m}")))?;
         let mut constraints = Vec::new();
         for (name, &w) in &spec.constraints {
             check_constraint(registry, name, w).map_err(|m| invalid(file, m))?;
@@ -318,7 +414,7 @@ impl Scene {
                     file,
                     format!(
                         "unknown section [{name}] (sections: mesh, supports, loads, constraints, \
-                         solver, handles, analysis, and the table of a constraint: {})",
+                         solver, handles, analysis, frame, and the table of a constraint: {})",
                         registry.names().join(", ")
                     ),
                 ));
@@ -351,6 +447,7 @@ impl Scene {
             loads,
             handles,
             curvature,
+            frame,
             constraints,
             tables,
             settings,
@@ -409,6 +506,7 @@ impl Scene {
             loads,
             handles: Handles::default(),
             curvature: None,
+            frame: FrameSpec::default(),
             constraints,
             tables: BTreeMap::new(),
             settings: SolverSettings::default(),

@@ -151,9 +151,8 @@ fn load(path: &Path) -> Result<LoadedDesign, String> {
     let mut app = nervi::headless_app();
     let entity = scene.spawn(app.world_mut());
     if scene.data.mesh.n_vertices() <= LIVE_ANALYSIS_MAX_VERTICES {
-        app.world_mut()
-            .entity_mut(entity)
-            .insert(nervi_analysis::FrameAnalysis::default());
+        let frame = scene.frame.settings(&Default::default())?;
+        app.world_mut().entity_mut(entity).insert(frame);
     }
     Ok(LoadedDesign {
         world: std::mem::take(app.world_mut()),

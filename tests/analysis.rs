@@ -154,3 +154,78 @@ fn analyze_reports_mechanisms_and_bad_input_in_one_line() {
         "rigid or pinned",
     );
 }
+
+#[test]
+fn a_scene_frame_table_sets_sections_and_flags_override_it() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let base = std::fs::read_to_string(root.join("assets/scenes/saddle.toml"))
+        .unwrap()
+        .replace(
+            "../meshes/saddle_16x16.obj",
+            root.join("assets/meshes/saddle_16x16.obj")
+                .to_str()
+                .unwrap(),
+        );
+    let scene = tmp("framed.toml");
+    std::fs::write(
+        &scene,
+        format!(
+            "{base}\n[frame]\nsection = \"chs 88.9x5\"\nboundary_section = \"rhs 200x100x8\"\n\
+             [[frame.members]]\nmembers = [[18, 19]]\nsection = \"rect 100x50\"\n"
+        ),
+    )
+    .unwrap();
+    let model = tmp("framed_model.json");
+    assert_success(&nervi(&[
+        "analyze",
+        scene.to_str().unwrap(),
+        "--model",
+        model.to_str().unwrap(),
+    ]));
+    let m = json(&model);
+    let label = |a: u64, b: u64| {
+        m["members"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|x| {
+                x["nodes"] == serde_json::json!([a, b]) || x["nodes"] == serde_json::json!([b, a])
+            })
+            .unwrap()["label"]
+            .as_str()
+            .unwrap()
+            .to_string()
+    };
+    assert_eq!(label(0, 1), "rhs 200x100x8"); // on the boundary
+    assert_eq!(label(18, 19), "rect 100x50");
+    assert_eq!(label(19, 20), "chs 88.9x5");
+    // A flag wins over the table.
+    assert_success(&nervi(&[
+        "analyze",
+        scene.to_str().unwrap(),
+        "--section",
+        "chs 60x4",
+        "--model",
+        model.to_str().unwrap(),
+    ]));
+    let m = json(&model);
+    assert!(
+        m["members"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|x| x["label"] == "chs 60x4")
+    );
+    // A bad table is refused when the scene is loaded.
+    let bad = tmp("badframe.toml");
+    std::fs::write(&bad, format!("{base}\n[frame]\nsection = \"tee 10x1\"\n")).unwrap();
+    assert_one_line_error(&nervi(&["analyze", bad.to_str().unwrap()]), "[frame]");
+    std::fs::write(
+        &bad,
+        format!(
+            "{base}\n[frame]\n[[frame.members]]\nmembers = [[0, 100]]\nsection = \"chs 60x4\"\n"
+        ),
+    )
+    .unwrap();
+    assert_one_line_error(&nervi(&["analyze", bad.to_str().unwrap()]), "no such edge");
+}

@@ -43,6 +43,10 @@ pub struct FrameSettings {
     pub supports: SupportCondition,
     pub self_weight: SelfWeight,
     pub material: Material,
+    /// Members on the mesh boundary (edge beams) get this section instead.
+    pub boundary_section: Option<Section>,
+    /// Sections of given members (by their end vertices), applied last.
+    pub member_sections: Vec<([usize; 2], Section)>,
 }
 
 impl Default for FrameSettings {
@@ -53,6 +57,8 @@ impl Default for FrameSettings {
             supports: SupportCondition::Pinned,
             self_weight: SelfWeight::Sections,
             material: Material::STEEL_S235,
+            boundary_section: None,
+            member_sections: Vec::new(),
         }
     }
 }
@@ -93,14 +99,25 @@ pub fn frame_model(
             .map(|v| mesh.vertex_normal(p, v))
             .collect(),
     };
-    let members = mesh
+    let mut members: Vec<Member> = mesh
         .edges()
-        .map(|[a, b]| Member {
+        .enumerate()
+        .map(|(e, [a, b])| Member {
             nodes: [a, b],
-            section: settings.section,
+            section: match settings.boundary_section {
+                Some(s) if mesh.is_boundary_edge(e) => s,
+                _ => settings.section,
+            },
             local_z: (axes[a] + axes[b]).to_array(),
         })
         .collect();
+    for &([a, b], section) in &settings.member_sections {
+        let e = (a < mesh.n_vertices() && b < mesh.n_vertices())
+            .then(|| mesh.find_edge(a, b))
+            .flatten()
+            .ok_or_else(|| format!("member {a}–{b}: the mesh has no such edge"))?;
+        members[e].section = section;
+    }
     let clamped = settings.supports == SupportCondition::Clamped;
     let supports = supports
         .map(|s| {

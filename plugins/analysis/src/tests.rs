@@ -453,6 +453,31 @@ mod gridshell {
         )
         .unwrap();
         assert!(normals.members.iter().all(|m| m.local_z[2] > 0.0));
+        // Edge beams and single members can have their own sections.
+        let rhs = crate::section::Section::parse("rhs 200x100x8").unwrap();
+        let tube = crate::section::Section::parse("chs 88.9x5").unwrap();
+        let settings = FrameSettings {
+            boundary_section: Some(rhs),
+            member_sections: vec![([6, 7], tube)],
+            ..Default::default()
+        };
+        let m = frame_model(&d.mesh, &d.positions, Some(&s), Some(&l), None, &settings).unwrap();
+        for (e, member) in m.members.iter().enumerate() {
+            let want = if member.nodes == [6, 7] || member.nodes == [7, 6] {
+                tube
+            } else if d.mesh.is_boundary_edge(e) {
+                rhs
+            } else {
+                crate::DEFAULT_SECTION
+            };
+            assert_eq!(member.section, want, "member {e}");
+        }
+        let bad = FrameSettings {
+            member_sections: vec![([0, 24], tube)],
+            ..Default::default()
+        };
+        let err = frame_model(&d.mesh, &d.positions, Some(&s), Some(&l), None, &bad).unwrap_err();
+        assert!(err.contains("no such edge"), "{err}");
         let short = NodeAxes(vec![DVec3::X; n - 1]);
         let err = frame_model(
             &d.mesh,
