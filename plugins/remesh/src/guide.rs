@@ -13,7 +13,7 @@ use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
 /// What the cross field should follow.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Guide {
     /// Principal curvature directions (normal-cycle operator over a ball of `radius`, default
     /// the target edge length but at least two mean input edge lengths); confidence from the relative anisotropy and the directions'

@@ -19,6 +19,7 @@ pub mod fill;
 pub mod guide;
 pub mod metrics;
 pub mod pipeline;
+pub mod plugin;
 pub mod position;
 pub mod prepare;
 pub mod surface;
@@ -26,7 +27,14 @@ pub mod surface;
 pub use field::{CrossField, FaceGuide, FieldSettings, design_cross_field};
 pub use guide::Guide;
 pub use metrics::RemeshMetrics;
-pub use pipeline::{RemeshOutput, RemeshSettings, remesh};
+pub use pipeline::{
+    FieldPreview, RemeshOutput, RemeshSettings, RemeshStage, field_preview, remesh,
+    remesh_with_progress,
+};
+pub use plugin::{
+    GuideResolver, RemeshFailed, RemeshGuide, RemeshGuides, RemeshPlugin, RemeshRequest,
+    RemeshTask, RemeshedFrom, RemeshedInto, remesh_now,
+};
 
 use nervi_core::mesh::MeshError;
 

@@ -10,7 +10,7 @@ use nervi_core::mesh::{MeshData, PolyMesh, angle_between};
 /// Confidence above which a guide direction counts as well defined for the alignment figures.
 pub const CONFIDENT: f64 = 0.5;
 
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, bevy_ecs::component::Component)]
 pub struct RemeshMetrics {
     pub vertices: usize,
     pub faces: usize,

@@ -10,7 +10,9 @@ use crate::extract::{
     Extracted, compact, extract, manifold_faces, remove_flat_vertices, remove_slivers,
     remove_spikes, remove_valence_two, split_large, weld,
 };
-use crate::field::{FieldSettings, boundary_band, design_cross_field, vertex_directions};
+use crate::field::{
+    CrossField, FaceGuide, FieldSettings, boundary_band, design_cross_field, vertex_directions,
+};
 use crate::fill::{close_holes, fill_gaps};
 use crate::guide::{Guide, face_guide};
 use crate::metrics::{AlignmentReference, RemeshMetrics, compute, is_folded, triangles};
@@ -22,7 +24,7 @@ use nervi_core::mesh::{MeshData, PolyMesh, angle_between};
 use nervi_core::schema::Support;
 use std::time::Instant;
 
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RemeshSettings {
     /// Target edge length h.
     pub edge: f64,
@@ -67,29 +69,65 @@ pub struct RemeshOutput {
     pub metrics: RemeshMetrics,
 }
 
-/// Remeshes `input` into quads along `guide`. `supports` gives each input vertex's support
-/// (may be empty: all free); an output boundary vertex on an input vertex takes its support,
-/// one between two input vertices the weaker of theirs.
-pub fn remesh(
+/// Where a remesh is (for progress displays), in order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum RemeshStage {
+    /// Triangulating and subdividing the input, evaluating the guide.
+    Preparing,
+    /// Solving the cross field.
+    CrossField,
+    /// The position field (Gauss–Seidel sweeps).
+    Positions,
+    /// Quads from the lattice, gaps, cleanup, relaxation.
+    Extracting,
+    /// Metrics against the guide and the input.
+    Metrics,
+}
+
+impl RemeshStage {
+    pub const ALL: [RemeshStage; 5] = [
+        RemeshStage::Preparing,
+        RemeshStage::CrossField,
+        RemeshStage::Positions,
+        RemeshStage::Extracting,
+        RemeshStage::Metrics,
+    ];
+
+    pub fn label(self) -> &'static str {
+        match self {
+            RemeshStage::Preparing => "preparing",
+            RemeshStage::CrossField => "cross field",
+            RemeshStage::Positions => "position field",
+            RemeshStage::Extracting => "extracting quads",
+            RemeshStage::Metrics => "metrics",
+        }
+    }
+}
+
+/// The working mesh, guide and cross field a remesh starts from.
+struct FieldStage {
+    w: Working,
+    fg: FaceGuide,
+    field: CrossField,
+    h: f64,
+    band: Option<f64>,
+    cones: Vec<DVec3>,
+}
+
+fn field_stage(
     input: &MeshData,
     guide: &Guide,
-    supports: &[Support],
     s: &RemeshSettings,
-) -> Result<RemeshOutput, RemeshError> {
-    let start = Instant::now();
+    progress: &dyn Fn(RemeshStage),
+) -> Result<FieldStage, RemeshError> {
     check_settings(s)?;
-    if !supports.is_empty() && supports.len() != input.positions.len() {
-        return Err(RemeshError::BadSettings(format!(
-            "{} support flags for {} vertices",
-            supports.len(),
-            input.positions.len()
-        )));
-    }
+    progress(RemeshStage::Preparing);
     let h = if s.pure_quad { 2.0 * s.edge } else { s.edge };
     let w = working_mesh(input, 0.5 * s.edge)?;
     let (wm, wp) = (&w.data.mesh, &w.data.positions);
     let fg = face_guide(guide, &w, s.edge)?;
     let band = s.boundary_band.map(|b| b * h);
+    progress(RemeshStage::CrossField);
     let field = design_cross_field(
         wm,
         wp,
@@ -106,6 +144,81 @@ pub fn remesh(
         .filter(|(q, _)| **q != 0)
         .map(|(_, &x)| x)
         .collect();
+    Ok(FieldStage {
+        w,
+        fg,
+        field,
+        h,
+        band,
+        cones,
+    })
+}
+
+/// The cross field a remesh would follow, for display before remeshing: one direction per
+/// face of the working mesh (at its centroid, with its normal) and the cones.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FieldPreview {
+    pub points: Vec<DVec3>,
+    pub normals: Vec<DVec3>,
+    /// One of the four unit directions per point (the others: ±it, ±normal × it).
+    pub directions: Vec<DVec3>,
+    /// Singular vertices of the field.
+    pub cones: Vec<DVec3>,
+}
+
+/// The cross field of [`remesh`] with the same input, guide and settings, without the remesh.
+pub fn field_preview(
+    input: &MeshData,
+    guide: &Guide,
+    s: &RemeshSettings,
+) -> Result<FieldPreview, RemeshError> {
+    let f = field_stage(input, guide, s, &|_| {})?;
+    let (m, p) = (&f.w.data.mesh, &f.w.data.positions);
+    Ok(FieldPreview {
+        points: (0..m.n_faces()).map(|k| m.face_centroid(p, k)).collect(),
+        normals: (0..m.n_faces()).map(|k| m.face_normal(p, k)).collect(),
+        directions: (0..m.n_faces()).map(|k| f.field.direction(k)).collect(),
+        cones: f.cones,
+    })
+}
+
+/// Remeshes `input` into quads along `guide`. `supports` gives each input vertex's support
+/// (may be empty: all free); an output boundary vertex on an input vertex takes its support,
+/// one between two input vertices the weaker of theirs.
+pub fn remesh(
+    input: &MeshData,
+    guide: &Guide,
+    supports: &[Support],
+    s: &RemeshSettings,
+) -> Result<RemeshOutput, RemeshError> {
+    remesh_with_progress(input, guide, supports, s, &|_| {})
+}
+
+/// [`remesh`], calling `progress` as each [`RemeshStage`] begins.
+pub fn remesh_with_progress(
+    input: &MeshData,
+    guide: &Guide,
+    supports: &[Support],
+    s: &RemeshSettings,
+    progress: &dyn Fn(RemeshStage),
+) -> Result<RemeshOutput, RemeshError> {
+    let start = Instant::now();
+    if !supports.is_empty() && supports.len() != input.positions.len() {
+        return Err(RemeshError::BadSettings(format!(
+            "{} support flags for {} vertices",
+            supports.len(),
+            input.positions.len()
+        )));
+    }
+    let FieldStage {
+        w,
+        fg,
+        field,
+        h,
+        band,
+        cones,
+    } = field_stage(input, guide, s, progress)?;
+    let (wm, wp) = (&w.data.mesh, &w.data.positions);
     let normals: Vec<DVec3> = (0..wm.n_vertices())
         .map(|v| wm.vertex_normal(wp, v))
         .collect();
@@ -116,7 +229,9 @@ pub fn remesh(
         q,
         pin,
     };
+    progress(RemeshStage::Positions);
     let o = solve_positions(wm, wp, &frames, h, s.sweeps);
+    progress(RemeshStage::Extracting);
     let max_degree = s.max_degree.max(4);
     let mut ex = extract(wm, &frames, &o, h, max_degree)?;
     let tree = TriangleTree::from_soup(triangles(wm, wp));
@@ -157,6 +272,7 @@ pub fn remesh(
     };
     let data = relax(data, &ex, &surface, s.relax, Some(&field_at));
     let supports = carry_supports(&data, &ex, &w, &surface, supports);
+    progress(RemeshStage::Metrics);
     let in_band = band_faces(wm, wp, band);
     let field_dirs: Vec<DVec3> = (0..wm.n_faces()).map(|f| field.direction(f)).collect();
     let reference = AlignmentReference {
