@@ -7,6 +7,7 @@ pub mod bench;
 pub mod pipeline_cmd;
 pub mod pipeline_plot;
 pub mod remesh_cmd;
+pub mod remesh_guides;
 pub mod report;
 pub mod scene;
 
@@ -25,6 +26,9 @@ impl PluginGroup for NerviPlugins {
             .add(nervi_alignment::NerviAlignmentPlugin)
             // Acts only on designs with a `FrameAnalysis`.
             .add(nervi_analysis::FrameAnalysisPlugin)
+            .add(nervi_remesh::RemeshPlugin)
+            // The `stress` and `alignment` guides read equilibrium's and alignment's data.
+            .add(remesh_guides::NerviRemeshGuides)
     }
 }
 

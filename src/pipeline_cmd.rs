@@ -18,11 +18,10 @@ use crate::report::metrics_table;
 use crate::scene::{LoadSpec, Scene, SceneFile, SupportSpec};
 use bevy_ecs::entity::Entity;
 use indicatif::{ProgressBar, ProgressStyle};
-use nervi_alignment::measure;
 use nervi_core::mesh::obj::write_obj;
 use nervi_core::mesh::{DVec3, MeshData};
 use nervi_core::prelude::*;
-use nervi_remesh::{Guide, RemeshSettings, remesh};
+use nervi_remesh::RemeshSettings;
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -110,14 +109,11 @@ pub fn run_align(args: AlignPipelineArgs) -> Result<(), String> {
 
     // 1. Align.
     let iterations = args.iterations.unwrap_or(scene.settings.max_iterations);
-    let (app, e, stats, align_steps, align_s) = solve_stage("align", &scene, iterations)?;
+    let (mut app, e, stats, align_steps, align_s) = solve_stage("align", &scene, iterations)?;
     let per_step = &align_steps;
     let metrics = app.world().get::<Metrics>(e).cloned().unwrap_or_default();
     print!("1. alignment\n{}", metrics_table(&stats, &metrics));
     let aligned = scene.solved_data(app.world(), e)?;
-    let w = nervi_equilibrium::force_densities(app.world(), e)
-        .ok_or("the alignment produced no force densities")?;
-    let report = measure(&aligned.mesh, &aligned.positions, Some(&scene.supports), &w);
     write_mesh(dir, "aligned.obj", &aligned)?;
     let align_json = json!({
         "iterations": stats.iterations,
@@ -126,25 +122,14 @@ pub fn run_align(args: AlignPipelineArgs) -> Result<(), String> {
         "trace": trace(per_step, &["alignment_mean_deg", "alignment_p95_deg", "equilibrium_mean_pct", "max_displacement_pct_of_span"]),
     });
 
-    // 2. Remesh along the aligned directions.
-    let mut directions = vec![DVec3::X; aligned.positions.len()];
-    let mut weights = vec![0.0; aligned.positions.len()];
-    for a in &report.vertices {
-        directions[a.vertex] = a.stress_direction;
-        weights[a.vertex] = a.stress_anisotropy.min(a.curvature_anisotropy);
-    }
-    let guide = Guide::VertexField {
-        directions,
-        weights,
-    };
+    // 2. Remesh along the aligned directions (the remesh plugin's `alignment` guide).
     let start = Instant::now();
-    let remeshed = remesh(
-        &aligned,
-        &guide,
-        &scene.supports.0,
-        &RemeshSettings::new(args.edge),
-    )
-    .map_err(|e| format!("remesh: {e}"))?;
+    let remeshed = crate::remesh_cmd::run_plugin(
+        &mut app,
+        e,
+        nervi_remesh::RemeshGuide::Named("alignment".into()),
+        RemeshSettings::new(args.edge),
+    )?;
     let remesh_s = start.elapsed().as_secs_f64();
     print!("2. remesh\n{}", remeshed.metrics);
     write_mesh(dir, "remeshed.obj", &remeshed.data)?;

@@ -5,10 +5,14 @@
 //! input vertex) or the same with `face_` (one per input face); weights are optional (1).
 
 use crate::scene::{SceneFile, SupportSpec};
+use indicatif::{ProgressBar, ProgressStyle};
 use nervi_core::mesh::obj::{read_obj, write_obj};
-use nervi_core::mesh::{DVec3, MeshData};
-use nervi_core::schema::{Support, Supports};
-use nervi_remesh::{Guide, RemeshMetrics, RemeshSettings, remesh};
+use nervi_core::mesh::{DVec3, MeshData, PolyMesh};
+use nervi_core::schema::{Positions, Support, Supports};
+use nervi_remesh::{
+    BoundaryCorners, Guide, RemeshGuide, RemeshMetrics, RemeshOutput, RemeshRequest,
+    RemeshSettings, remesh, remesh_now,
+};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 
@@ -51,9 +55,14 @@ pub fn run(args: RemeshArgs) -> Result<(), String> {
     if args.scene.is_some() && args.out.is_none() {
         return Err("--scene needs --out: the scene refers to the remeshed OBJ".into());
     }
-    // Input supports: the scene's, or (bare OBJ, as in `nervi solve`) the whole boundary fixed.
-    let (data, guide, supports) = match (is_scene, args.guide.as_str()) {
-        (true, "stress") => stress_guide(&args.input)?,
+    let mut app = crate::headless_app();
+    // The source design: a scene solved for its stress directions, or a bare OBJ with (as in
+    // `nervi solve`) the whole boundary fixed.
+    let (source, data, guide) = match (is_scene, args.guide.as_str()) {
+        (true, "stress") => {
+            let (e, data) = solved_stress_design(&mut app, &args.input)?;
+            (e, data, RemeshGuide::Named("stress".into()))
+        }
         (true, _) => {
             return Err(format!(
                 "{}: a scene is remeshed along its principal stress directions only \
@@ -65,14 +74,20 @@ pub fn run(args: RemeshArgs) -> Result<(), String> {
             let data =
                 read_obj(&args.input).map_err(|e| format!("{}: {e}", args.input.display()))?;
             let guide = parse_guide(&args.guide, args.radius, &data)?;
-            let supports = Supports::boundary(&data.mesh, Support::Fixed).0;
-            (data, guide, supports)
+            let name = args
+                .input
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let e =
+                crate::scene::Scene::from_mesh(&name, data.clone(), vec![])?.spawn(app.world_mut());
+            (e, data, guide)
         }
     };
     let mut settings = RemeshSettings::new(args.edge);
     settings.pure_quad = args.pure_quad;
     settings.boundary_band = Some(args.band);
-    let result = remesh(&data, &guide, &supports, &settings).map_err(|e| e.to_string())?;
+    let result = run_plugin(&mut app, source, guide, settings)?;
     print!("{}", result.metrics);
     if let Some(path) = &args.out {
         write_obj(path, &result.data.mesh, &result.data.positions).map_err(|e| e.to_string())?;
@@ -94,6 +109,65 @@ pub fn run(args: RemeshArgs) -> Result<(), String> {
             .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
     }
     Ok(())
+}
+
+/// Remeshes design `source` of `app` through the remesh plugin (the one code path of the
+/// command line, the pipeline and the playground), with a spinner naming the stage, and
+/// returns the remeshed design's mesh, supports, corners and metrics.
+pub fn run_plugin(
+    app: &mut bevy_app::App,
+    source: bevy_ecs::entity::Entity,
+    guide: RemeshGuide,
+    settings: RemeshSettings,
+) -> Result<RemeshOutput, String> {
+    let bar = ProgressBar::new_spinner();
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} remesh: {msg}").map_err(|e| e.to_string())?,
+    );
+    let result = remesh_now(
+        app,
+        source,
+        RemeshRequest { guide, settings },
+        |stage, s| {
+            bar.set_message(format!("{} ({s:.1} s)", stage.label()));
+            bar.tick();
+        },
+    );
+    bar.finish_and_clear();
+    let e = result.map_err(|m| format!("remesh: {m}"))?;
+    let w = app.world();
+    let get = || -> Option<RemeshOutput> {
+        Some(RemeshOutput {
+            data: MeshData {
+                mesh: w.get::<PolyMesh>(e)?.clone(),
+                positions: w.get::<Positions>(e)?.0.clone(),
+            },
+            supports: w.get::<Supports>(e)?.0.clone(),
+            corner: w.get::<BoundaryCorners>(e)?.0.clone(),
+            metrics: w.get::<RemeshMetrics>(e)?.clone(),
+        })
+    };
+    get().ok_or_else(|| "remesh: the remeshed design is incomplete".into())
+}
+
+/// Solves the scene (which must have `equilibrium`) so that its design carries the stress
+/// estimate the `stress` guide reads; returns the design and its solved mesh.
+fn solved_stress_design(
+    app: &mut bevy_app::App,
+    path: &Path,
+) -> Result<(bevy_ecs::entity::Entity, MeshData), String> {
+    let scene = crate::scene::Scene::load(path).map_err(|e| e.to_string())?;
+    if !scene.constraints.iter().any(|(c, _)| c == "equilibrium") {
+        return Err(format!(
+            "{}: --guide stress needs the `equilibrium` constraint in the scene",
+            path.display()
+        ));
+    }
+    let world = app.world_mut();
+    let e = scene.spawn(world);
+    nervi_core::solver::solve(world, e, scene.settings.max_iterations, |_, _| {})
+        .map_err(|e| format!("solver failed: {e}"))?;
+    Ok((e, scene.solved_data(world, e)?))
 }
 
 /// Writes the scene of the remeshed mesh, ready for `nervi solve` (the post-optimization of
@@ -155,13 +229,7 @@ fn remeshed_scene(
     )
 }
 
-/// The vertex of `points` closest to `x` (0 if there are none): where a point load or handle
-/// of the input goes on the remeshed output.
-pub(crate) fn nearest_vertex(points: &[DVec3], x: DVec3) -> usize {
-    (0..points.len())
-        .min_by(|&a, &b| points[a].distance(x).total_cmp(&points[b].distance(x)))
-        .unwrap_or(0)
-}
+pub(crate) use nervi_remesh::plugin::nearest_vertex;
 
 /// The vertices whose support satisfies `pick`, in order.
 fn vertices_with(supports: &[Support], pick: impl Fn(Support) -> bool) -> Vec<usize> {
@@ -213,67 +281,21 @@ pub fn bench(n: usize, edge: f64) -> Result<Value, String> {
     Ok(v)
 }
 
-fn parse_guide(guide: &str, radius: Option<f64>, data: &MeshData) -> Result<Guide, String> {
+fn parse_guide(guide: &str, radius: Option<f64>, data: &MeshData) -> Result<RemeshGuide, String> {
     if let Some(r) = radius
         && !(r.is_finite() && r > 0.0)
     {
         return Err(format!("--radius {r} must be a positive length"));
     }
     match guide {
-        "curvature" => Ok(Guide::Curvature { radius }),
+        "curvature" => Ok(RemeshGuide::Curvature { radius }),
         "stress" => Err(
             "--guide stress needs a scene with equilibrium (SCENE.toml), not a bare mesh: \
              the stress directions come from solving its force densities"
                 .into(),
         ),
-        path => read_field(Path::new(path), data),
+        path => read_field(Path::new(path), data).map(RemeshGuide::Field),
     }
-}
-
-/// Solves the scene (which must have `equilibrium`) and returns its solved mesh with the
-/// principal directions of the projected stress estimate (thesis eq. 4.4) lifted from plan to
-/// the tangent planes, with its principal values (confidence from their relative anisotropy).
-fn stress_guide(path: &Path) -> Result<(MeshData, Guide, Vec<Support>), String> {
-    let scene = crate::scene::Scene::load(path).map_err(|e| e.to_string())?;
-    if !scene.constraints.iter().any(|(c, _)| c == "equilibrium") {
-        return Err(format!(
-            "{}: --guide stress needs the `equilibrium` constraint in the scene",
-            path.display()
-        ));
-    }
-    let mut app = crate::headless_app();
-    let world = app.world_mut();
-    let e = scene.spawn(world);
-    let iterations = scene.settings.max_iterations;
-    nervi_core::solver::solve(world, e, iterations, |_, _| {})
-        .map_err(|e| format!("solver failed: {e}"))?;
-    let out =
-        nervi_equilibrium::outputs(world, e).ok_or("the solve produced no force densities")?;
-    let data = scene.solved_data(world, e)?;
-    let (mut directions, mut principal) = (Vec::new(), Vec::new());
-    for (v, s) in out.stress.iter().enumerate() {
-        let n = data.mesh.vertex_normal(&data.positions, v);
-        let d = s.directions[0];
-        // The plan direction lifted along z into the tangent plane n·t = 0.
-        let t = DVec3::new(d.x, d.y, -(n.x * d.x + n.y * d.y) / n.z);
-        let ok = n.z.abs() > 1e-2 && t.is_finite();
-        directions.push(if ok { t.normalize() } else { DVec3::X });
-        // A vertical tangent plane has no plan stress direction: isotropic, no confidence.
-        principal.push(if ok {
-            [s.principal[0], s.principal[1]]
-        } else {
-            [0.0, 0.0]
-        });
-    }
-    let supports = scene.supports.0.clone();
-    Ok((
-        data,
-        Guide::Principal {
-            directions,
-            principal,
-        },
-        supports,
-    ))
 }
 
 fn read_field(path: &Path, data: &MeshData) -> Result<Guide, String> {

@@ -32,8 +32,8 @@ pub use pipeline::{
     remesh_with_progress,
 };
 pub use plugin::{
-    GuideResolver, RemeshFailed, RemeshGuide, RemeshGuides, RemeshPlugin, RemeshRequest,
-    RemeshTask, RemeshedFrom, RemeshedInto, remesh_now,
+    BoundaryCorners, GuideResolver, RemeshFailed, RemeshGuide, RemeshGuides, RemeshPlugin,
+    RemeshRequest, RemeshTask, RemeshedFrom, RemeshedInto, remesh_now,
 };
 
 use nervi_core::mesh::MeshError;

@@ -85,6 +85,10 @@ impl RemeshTask {
 #[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RemeshedFrom(pub Entity);
 
+/// On a remeshed design: which vertices are boundary corners (where the lattice turns).
+#[derive(Component, Debug, Clone, PartialEq, Eq)]
+pub struct BoundaryCorners(pub Vec<bool>);
+
 /// On the source design: the last remesh's result entity.
 #[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RemeshedInto(pub Entity);
@@ -260,6 +264,7 @@ pub fn spawn_result(
         Supports(out.supports),
         Reference(input.clone()),
         RemeshedFrom(source),
+        BoundaryCorners(out.corner),
         out.metrics,
     ));
     if let Some(l) = loads {
