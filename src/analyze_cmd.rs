@@ -101,6 +101,15 @@ pub fn run(args: AnalyzeArgs) -> Result<(), String> {
         analyse_scene(&scene, &settings, args.solve, args.iterations)?
     };
     print!("{}", table(&results));
+    if let Some(w) = large_displacement_warning(&results) {
+        eprintln!("nervi: warning: {w}");
+    }
+    if let Some(z) = results.sizing.as_ref().filter(|z| !z.converged) {
+        eprintln!(
+            "nervi: warning: the sizing did not settle in {} rounds (max utilization {:.3})",
+            z.iterations, results.solution.max_utilization
+        );
+    }
     if let Some(p) = &args.json {
         write(
             p,
@@ -199,6 +208,29 @@ fn analyse_model(model: FrameModel, sizing: Option<Sizing>) -> Result<FrameResul
             })
         }
     }
+}
+
+/// Displacements beyond 1 % of the span void the small-displacement assumption of a linear
+/// analysis: said, not hidden.
+pub fn large_displacement_warning(r: &FrameResults) -> Option<String> {
+    let nodes = &r.model.nodes;
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for p in nodes {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let span = (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max);
+    let d = r.solution.max_displacement;
+    (d > 0.01 * span).then(|| {
+        format!(
+            "the largest displacement is {:.0} mm, {:.1} % of the {span:.1} m span: beyond the \
+             linear analysis's small displacements (size the members: --size)",
+            1e3 * d,
+            100.0 * d / span
+        )
+    })
 }
 
 /// The metrics as an aligned text table.
