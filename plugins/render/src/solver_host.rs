@@ -9,13 +9,15 @@
 
 use crate::design_state::{self, Dirty, EditableState, TermSetting};
 use crate::overlays::{CrossField, EdgeScalar, FaceScalar, OverlaySources};
-use crate::undo::UndoStack;
+use crate::undo::{UndoEntry, UndoStack};
 use bevy::prelude::*;
 use bevy::tasks::{AsyncComputeTaskPool, Task, futures::check_ready};
 use nervi_core::prelude::*;
 use nervi_core::solver::{Design, LastSteps, SolverStates};
 use nervi_geometry::Closeness;
+use std::collections::HashMap;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// A design ready to view: its solver world and entity.
 pub struct LoadedDesign {
@@ -105,44 +107,89 @@ impl Snapshot {
 /// The user's edits and their history.
 #[derive(Resource)]
 pub struct Edits {
+    /// The design being edited; the host views it as soon as the solver world is home.
+    pub design: Entity,
     pub state: EditableState,
-    /// As loaded, for Reset.
-    pub initial: EditableState,
+    /// Each viewed design as it was first shown, for Reset.
+    initial: HashMap<Entity, EditableState>,
+    /// The state of each design switched away from (term switches the world cannot tell).
+    parked: HashMap<Entity, EditableState>,
     pub dirty: Dirty,
-    pub undo: UndoStack<EditableState>,
+    pub undo: UndoStack<UndoEntry>,
 }
 
 impl Edits {
-    fn new(state: EditableState) -> Self {
+    pub fn new(design: Entity, state: EditableState) -> Self {
         Self {
-            initial: state.clone(),
+            design,
+            initial: HashMap::from([(design, state.clone())]),
+            parked: HashMap::new(),
             state,
             dirty: Dirty::default(),
             undo: UndoStack::new(200),
         }
     }
 
+    /// The current design as first shown (Reset).
+    pub fn initial(&self) -> &EditableState {
+        self.initial.get(&self.design).unwrap_or(&self.state)
+    }
+
+    fn entry(&self) -> UndoEntry {
+        UndoEntry {
+            design: self.design,
+            state: self.state.clone(),
+        }
+    }
+
     /// Records the current state for undo; call before changing `state`.
     pub fn begin(&mut self) {
-        self.undo.record(self.state.clone());
+        self.undo.record(self.entry());
+    }
+
+    /// Views `design` (whose editable state in the solver world is `captured`) from now on,
+    /// as an undoable step: undo returns to the current design as it is now. A design viewed
+    /// before comes back with the settings it was left with, at its positions in the world.
+    pub fn switch_design(&mut self, design: Entity, captured: EditableState) {
+        if design == self.design {
+            return;
+        }
+        self.begin();
+        self.parked.insert(self.design, self.state.clone());
+        let state = match self.parked.remove(&design) {
+            Some(mut s) if s.positions.len() == captured.positions.len() => {
+                s.positions = captured.positions;
+                s
+            }
+            _ => captured,
+        };
+        self.initial.entry(design).or_insert_with(|| state.clone());
+        self.design = design;
+        self.state = state;
+        self.dirty = Dirty::default();
     }
 
     pub fn undo(&mut self) -> bool {
-        match self.undo.undo(self.state.clone()) {
+        match self.undo.undo(self.entry()) {
             Some(s) => self.restore(s),
             None => false,
         }
     }
 
     pub fn redo(&mut self) -> bool {
-        match self.undo.redo(self.state.clone()) {
+        match self.undo.redo(self.entry()) {
             Some(s) => self.restore(s),
             None => false,
         }
     }
 
-    fn restore(&mut self, s: EditableState) -> bool {
-        self.state = s;
+    fn restore(&mut self, s: UndoEntry) -> bool {
+        if s.design != self.design {
+            self.parked.insert(self.design, self.state.clone());
+            self.parked.remove(&s.design);
+        }
+        self.design = s.design;
+        self.state = s.state;
         self.dirty.merge(Dirty::ALL);
         true
     }
@@ -161,8 +208,13 @@ struct StepOutcome {
 /// Owner of the solver world and the playback state.
 #[derive(Resource)]
 pub struct SolverHost {
+    /// The design viewed (follows [`Edits::design`] when the world is home).
     pub entity: Entity,
     label: String,
+    /// Labels of the designs viewed, by entity (the loaded one: its file name).
+    labels: HashMap<Entity, String>,
+    /// Tells this solver world from the ones opened before (entities repeat across worlds).
+    pub world_id: u64,
     world: Option<World>,
     task: Option<Task<(World, StepOutcome)>>,
     /// Play: step every frame until converged.
@@ -185,7 +237,59 @@ impl SolverHost {
         let e = self.entity;
         self.world.as_mut().map(|w| f(w, e))
     }
+
+    /// The solver world, if it is home.
+    pub fn world_ref(&self) -> Option<&World> {
+        self.world.as_ref()
+    }
+
+    /// Whether the solver world is home (edits and requests can be applied now).
+    pub fn is_home(&self) -> bool {
+        self.world.is_some()
+    }
+
+    /// The label of the viewed design.
+    pub fn label(&self) -> &str {
+        &self.label
+    }
+
+    /// The label of a design of the solver world (its `Design` name if it was never viewed).
+    pub fn label_of(&self, design: Entity) -> Option<String> {
+        self.labels.get(&design).cloned().or_else(|| {
+            self.world
+                .as_ref()?
+                .get::<Design>(design)
+                .map(|d| d.name.clone())
+        })
+    }
+
+    /// Names a design (as the panel and title show it).
+    pub fn set_label(&mut self, design: Entity, label: String) {
+        if design == self.entity {
+            self.label.clone_from(&label);
+        }
+        self.labels.insert(design, label);
+    }
+
+    /// Views `design` when the world is home and it is not the viewed one; the solver
+    /// pauses. Returns whether the view changed.
+    fn follow(&mut self, design: Entity) -> bool {
+        if self.world.is_none() || design == self.entity {
+            return false;
+        }
+        self.entity = design;
+        self.label = self
+            .label_of(design)
+            .unwrap_or_else(|| format!("design {design}"));
+        self.labels.insert(design, self.label.clone());
+        self.running = false;
+        self.status = "paused".into();
+        true
+    }
 }
+
+/// Source of [`SolverHost::world_id`].
+static NEXT_WORLD: AtomicU64 = AtomicU64::new(1);
 
 /// Prepares a loaded design and builds the resources that hold it.
 pub fn host_design(
@@ -214,7 +318,9 @@ pub fn host_design(
         .ok_or_else(|| format!("{}: the design has no mesh", design.label))?;
     let host = SolverHost {
         entity: e,
+        labels: HashMap::from([(e, design.label.clone())]),
         label: design.label,
+        world_id: NEXT_WORLD.fetch_add(1, Ordering::Relaxed),
         world: Some(design.world),
         task: None,
         running: false,
@@ -223,7 +329,7 @@ pub fn host_design(
         status: "paused".into(),
         revision: 1,
     };
-    Ok((host, Edits::new(state), snapshot))
+    Ok((host, Edits::new(e, state), snapshot))
 }
 
 /// Replaces the viewed design (Open).
@@ -253,12 +359,23 @@ pub fn restart_solver(host: &mut SolverHost) {
     });
 }
 
-/// Collects finished steps, applies pending edits, starts the next steps.
-pub(crate) fn drive_solver(
+/// Collects finished steps, views the design edited, applies pending edits (then
+/// [`start_steps`] starts the next steps; between the two the world is home for others).
+pub(crate) fn collect_steps(
     mut host: ResMut<SolverHost>,
     mut edits: ResMut<Edits>,
     mut snapshot: ResMut<Snapshot>,
     sources: Res<OverlaySources>,
+) {
+    refresh(&mut host, &mut edits, &mut snapshot, &sources);
+}
+
+/// The body of [`collect_steps`], for callers that change the edited design themselves.
+pub(crate) fn refresh(
+    host: &mut SolverHost,
+    edits: &mut Edits,
+    snapshot: &mut Snapshot,
+    sources: &OverlaySources,
 ) {
     let mut changed = false;
     if let Some(task) = host.task.as_mut()
@@ -277,6 +394,7 @@ pub(crate) fn drive_solver(
         }
         changed = true;
     }
+    changed |= host.follow(edits.design);
     if host.world.is_some() && edits.dirty.any() {
         let dirty = std::mem::take(&mut edits.dirty);
         let state = edits.state.clone();
@@ -296,7 +414,7 @@ pub(crate) fn drive_solver(
         host.revision += 1;
         let (rev, label) = (host.revision, host.label.clone());
         if let Some(s) = host
-            .with_world(|w, e| Snapshot::read(w, e, &label, rev, &sources))
+            .with_world(|w, e| Snapshot::read(w, e, &label, rev, sources))
             .flatten()
         {
             // The solver moved the vertices: that is the state the next undo returns to.
@@ -304,6 +422,10 @@ pub(crate) fn drive_solver(
             *snapshot = s;
         }
     }
+}
+
+/// Starts the next batch of steps when the solver should run.
+pub(crate) fn start_steps(mut host: ResMut<SolverHost>, edits: Res<Edits>) {
     let wanted = host.running || host.dragging || host.step_once;
     if wanted && let Some(world) = host.world.take() {
         host.step_once = false;
@@ -449,7 +571,8 @@ mod tests {
         world.insert_resource(edits);
         world.insert_resource(snapshot);
         world.insert_resource(sources);
-        world.run_system_once(drive_solver).unwrap();
+        world.run_system_once(collect_steps).unwrap();
+        world.run_system_once(start_steps).unwrap();
         let snapshot = world.resource::<Snapshot>();
         assert!(snapshot.revision > revision);
         let s = snapshot.edge_scalars[0].as_ref().unwrap();
@@ -464,5 +587,46 @@ mod tests {
         assert!(at_corner.iter().all(|&v| (v - 1.0).abs() < 1e-12));
         let shorter = s.values.iter().filter(|&&v| v < 0.99).count();
         assert_eq!(shorter, s.values.len() - 2, "{:?}", s.values);
+    }
+
+    #[test]
+    fn a_design_switch_is_undone_and_redone_like_an_edit() {
+        let mut world = World::new();
+        let (source, result) = (world.spawn_empty().id(), world.spawn_empty().id());
+        let loaded = design();
+        let a = design_state::capture(&loaded.world, loaded.entity).unwrap();
+        let mut b = a.clone();
+        b.positions.truncate(4);
+        let mut edits = Edits::new(source, a.clone());
+        // An edit on the source, then the switch to the result.
+        edits.begin();
+        edits.state.handles.0.push((1, DVec3::ONE));
+        let edited = edits.state.clone();
+        edits.switch_design(result, b.clone());
+        assert_eq!((edits.design, &edits.state), (result, &b));
+        assert_eq!(
+            edits.initial(),
+            &b,
+            "Reset on the result returns to it as remeshed"
+        );
+        assert!(
+            !edits.dirty.any(),
+            "the world already holds the result's state"
+        );
+        assert!(edits.undo());
+        assert_eq!((edits.design, &edits.state), (source, &edited));
+        assert_eq!(edits.dirty, Dirty::ALL, "the source is restored as it was");
+        assert_eq!(edits.initial(), &a);
+        assert!(edits.redo());
+        assert_eq!((edits.design, &edits.state), (result, &b));
+        // Switching back (not undoing) brings the source's settings at its world positions.
+        let mut moved = a.clone();
+        moved.positions[0] = DVec3::splat(9.0);
+        edits.switch_design(source, moved.clone());
+        assert_eq!(edits.design, source);
+        assert_eq!(edits.state.handles, edited.handles);
+        assert_eq!(edits.state.positions, moved.positions);
+        assert!(edits.undo());
+        assert_eq!(edits.design, result);
     }
 }

@@ -1,6 +1,19 @@
 //! Undo/redo of whole editable states (Ctrl+Z / Ctrl+Y). Snapshots rather than inverse
 //! operations: an edit's effect on the shape goes through the solver, so only "the state
-//! before" can be restored exactly.
+//! before" can be restored exactly. Each [`UndoEntry`] names the design it belongs to, so
+//! that switching designs (to a remeshed design and back) is undone like any edit.
+
+use crate::design_state::EditableState;
+use bevy::prelude::Entity;
+
+/// One step of the history: which design of the solver world was viewed, and its editable
+/// state. An entry of another design than the current one is a design switch: undoing it
+/// views that design again, as it was.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UndoEntry {
+    pub design: Entity,
+    pub state: EditableState,
+}
 
 /// Bounded history of states. `record(before)` is called before each edit.
 #[derive(Debug, Clone)]

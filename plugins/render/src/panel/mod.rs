@@ -161,7 +161,7 @@ fn playback(ui: &mut egui::Ui, p: &mut PanelParams) {
             .clicked()
         {
             p.edits.begin();
-            p.edits.state = p.edits.initial.clone();
+            p.edits.state = p.edits.initial().clone();
             p.edits.dirty.merge(crate::design_state::Dirty::ALL);
             p.host.running = false;
             solver_host::restart_solver(&mut p.host);
