@@ -1,4 +1,5 @@
-//! `nervi view SCENE.toml|MESH.obj [--screenshot out.png --frames N] [--play]`: the interactive
+//! `nervi view SCENE.toml|MESH.obj [--screenshot out.png --frames N] [--play]
+//! [--remesh-preview] [--remesh EDGE --remesh-guide GUIDE --post-optimize]`: the interactive
 //! form-finding playground (`nervi_render`). Here the application supplies what the viewer
 //! cannot know: how files become designs (scene files, the plugin set) and the
 //! equilibrium-specific panels and overlays.
@@ -8,6 +9,7 @@ use clap::Args;
 use nervi::scene::{Scene, parse_constraint_list};
 use nervi_core::mesh::DVec3;
 use nervi_core::mesh::obj::read_obj;
+use nervi_render::remesh::{RemeshStart, RemeshedHook};
 use nervi_render::{
     Cross, CrossField, CrossFieldSource, DesignLoader, EdgeScalar, EdgeScalarSource, FaceScalar,
     FaceScalarSource, LoadedDesign, OverlaySources, ViewerConfig,
@@ -37,6 +39,20 @@ pub struct ViewArgs {
     /// Colour the members (beams) by this edge scalar instead of the axial force.
     #[arg(long)]
     pub members: Option<String>,
+    /// Open the Remesh panel with the cross field (and its cones) of the remesh previewed on
+    /// the design (with --play: once the solver has converged).
+    #[arg(long)]
+    pub remesh_preview: bool,
+    /// Remesh the design at this target edge length at start-up and show the result (with
+    /// --play: once the solver has converged; with --remesh-preview: after the preview).
+    #[arg(long, value_name = "EDGE")]
+    pub remesh: Option<f64>,
+    /// The remesh guide: curvature (default), stress or alignment.
+    #[arg(long, value_name = "GUIDE")]
+    pub remesh_guide: Option<String>,
+    /// Post-optimize the design --remesh made (play the solver on it).
+    #[arg(long, requires = "remesh")]
+    pub post_optimize: bool,
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
@@ -74,6 +90,15 @@ pub fn run(args: ViewArgs) -> Result<(), String> {
         window_size: args.size,
         face_scalar: args.faces,
         edge_scalar: args.members,
+        remesh: RemeshStart {
+            open: args.remesh_guide.is_some(),
+            guide: args.remesh_guide,
+            edge: args.remesh,
+            preview: args.remesh_preview,
+            remesh: args.remesh.is_some(),
+            post_optimize: args.post_optimize,
+        },
+        on_remeshed: Some(RemeshedHook(Arc::new(prepare_remeshed))),
     };
     nervi_render::run_viewer(design, config)
 }
@@ -119,6 +144,41 @@ fn member_bending_share() -> EdgeScalarSource {
         name: "axial_work".into(),
         read,
     }
+}
+
+/// Prepares a remeshed design in the playground: the source's live frame analysis (if it is
+/// small enough for one), and on a quad mesh the terms of a post-optimization (thesis §4.5,
+/// as `nervi pipeline` sets them): `alignment`, which works on triangle meshes only, is
+/// dropped and `planarity` added.
+fn prepare_remeshed(world: &mut World, source: Entity, result: Entity) -> Option<String> {
+    let mesh = world.get::<nervi_core::mesh::PolyMesh>(result)?;
+    let small = mesh.n_vertices() <= LIVE_ANALYSIS_MAX_VERTICES;
+    let quads = (0..mesh.n_faces()).any(|f| mesh.face(f).len() != 3);
+    if let (true, Some(frame)) = (small, world.get::<nervi_analysis::FrameAnalysis>(source)) {
+        let frame = frame.clone();
+        world.entity_mut(result).insert(frame);
+    }
+    if !quads {
+        return None;
+    }
+    let registry = world
+        .get_resource::<nervi_core::solver::TermRegistry>()?
+        .clone();
+    let mut notes = Vec::new();
+    let mut e = world.entity_mut(result);
+    if let Some(alignment) = registry.entry("alignment")
+        && alignment.get(e.as_readonly()).is_some()
+    {
+        alignment.remove(&mut e);
+        notes.push("alignment dropped (triangle meshes only)");
+    }
+    if let Some(planarity) = registry.entry("planarity")
+        && planarity.get(e.as_readonly()).is_none()
+        && planarity.spawn(&mut e, 1.0, None).is_ok()
+    {
+        notes.push("planarity added");
+    }
+    (!notes.is_empty()).then(|| format!("for post-optimization: {}", notes.join(", ")))
 }
 
 /// Trials per step in the playground (the headless default is 8).

@@ -14,6 +14,7 @@ pub mod mesh_build;
 pub mod overlays;
 mod panel;
 pub mod picking;
+pub mod remesh;
 pub mod screenshot;
 pub mod solver_host;
 pub mod undo;
@@ -52,6 +53,10 @@ pub struct ViewerConfig {
     /// Start with the beams coloured by the edge scalar of this name (if the design has it;
     /// `axial_force`, the default, is the force colouring).
     pub edge_scalar: Option<String>,
+    /// Remesh panel actions at start-up (`--remesh-preview`, `--remesh EDGE`, …).
+    pub remesh: remesh::RemeshStart,
+    /// Prepares each remeshed design before it is shown.
+    pub on_remeshed: Option<remesh::RemeshedHook>,
 }
 
 impl Default for ViewerConfig {
@@ -64,6 +69,8 @@ impl Default for ViewerConfig {
             window_size: (1440, 900),
             face_scalar: None,
             edge_scalar: None,
+            remesh: Default::default(),
+            on_remeshed: None,
         }
     }
 }
@@ -84,6 +91,7 @@ impl Plugin for NerviRenderPlugin {
             .init_resource::<interaction::Tool>()
             .init_resource::<interaction::Drag>()
             .init_resource::<panel::PanelState>()
+            .init_resource::<remesh::RemeshPanel>()
             .add_systems(Startup, viewport::setup_viewport)
             .add_systems(EguiPrimaryContextPass, panel::side_panel)
             .add_systems(
@@ -94,11 +102,13 @@ impl Plugin for NerviRenderPlugin {
                     interaction::pointer_interaction,
                     camera_controls,
                     solver_host::collect_steps,
+                    remesh::drive_remesh,
                     solver_host::start_steps,
                     viewport::fit_camera,
                     apply_orbit,
                     viewport::update_design_meshes,
                     overlays::draw_overlays,
+                    remesh::draw_field_preview,
                 )
                     .chain(),
             );
@@ -109,6 +119,20 @@ impl Plugin for NerviRenderPlugin {
 /// is written).
 pub fn run_viewer(design: LoadedDesign, config: ViewerConfig) -> Result<(), String> {
     let title = format!("Nervi — {}", design.label);
+    if let Some(g) = &config.remesh.guide {
+        let names = design
+            .world
+            .get_resource::<nervi_remesh::RemeshGuides>()
+            .map(|r| r.names())
+            .unwrap_or_default();
+        if g != remesh::CURVATURE && !names.contains(g) {
+            return Err(format!(
+                "--remesh-guide {g}: no such guide (the viewer has: {}{})",
+                remesh::CURVATURE,
+                names.iter().map(|k| format!(", {k}")).collect::<String>()
+            ));
+        }
+    }
     let (host, mut edits, snapshot) = solver_host::host_design(design, &config.overlays)?;
     edits.dirty = Default::default();
     let mut host = host;
@@ -168,12 +192,16 @@ pub fn run_viewer(design: LoadedDesign, config: ViewerConfig) -> Result<(), Stri
         edge_scalar,
         ..Default::default()
     })
+    .insert_resource(remesh::RemeshPanel::new(config.remesh))
     .insert_resource(host)
     .insert_resource(edits)
     .insert_resource(snapshot)
     .insert_resource(camera::FrameRequest(true));
     if let Some(loader) = config.loader {
         app.insert_resource(loader);
+    }
+    if let Some(hook) = config.on_remeshed {
+        app.insert_resource(hook);
     }
     if let Some((path, frames)) = config.screenshot {
         screenshot::add_to(&mut app, screenshot::ScreenshotPlan::new(path, frames));

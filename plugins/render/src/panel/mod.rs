@@ -1,13 +1,16 @@
 //! The egui side panel: file, playback and tool controls here; constraint weights, loads and
-//! solver settings in [`edit`]; legends, metrics and the convergence plot in [`report`].
+//! solver settings in [`edit`]; the remesh in [`remesh`]; legends, metrics and the
+//! convergence plot in [`report`].
 
 mod edit;
+mod remesh;
 mod report;
 
 use crate::DesignLoader;
 use crate::camera::FrameRequest;
 use crate::interaction::Tool;
 use crate::overlays::OverlaySources;
+use crate::remesh::RemeshPanel;
 use crate::solver_host::{self, Edits, Snapshot, SolverHost};
 use crate::viewport::{LegendInfo, PanelWidth, ViewSettings};
 use bevy::prelude::*;
@@ -36,6 +39,7 @@ pub(crate) struct PanelParams<'w> {
     frame: ResMut<'w, FrameRequest>,
     loader: Option<Res<'w, DesignLoader>>,
     sources: Res<'w, OverlaySources>,
+    remesh: ResMut<'w, RemeshPanel>,
 }
 
 pub(crate) fn side_panel(mut contexts: EguiContexts, mut p: PanelParams, mut commands: Commands) {
@@ -60,6 +64,7 @@ pub(crate) fn side_panel(mut contexts: EguiContexts, mut p: PanelParams, mut com
                 edit::terms(ui, &mut p.edits);
                 edit::loads(ui, &mut p.edits);
                 edit::solver(ui, &mut p.edits);
+                remesh::remesh(ui, &mut p.remesh, &p.host);
                 report::display(
                     ui,
                     &mut p.view,
