@@ -104,7 +104,8 @@ pub fn run(args: ViewArgs) -> Result<(), String> {
 }
 
 /// Designs up to this size get a live frame analysis (members by utilization or bending
-/// share): at 5,000 vertices one analysis takes about 0.2 s, a frame's budget.
+/// share), run whenever the solver stops on them: at 5,000 vertices one analysis takes about
+/// 0.5 s (`nervi bench analysis --grid 70`).
 const LIVE_ANALYSIS_MAX_VERTICES: usize = 5_000;
 
 /// Per member, the S235 utilization of the live frame analysis (red at 1).

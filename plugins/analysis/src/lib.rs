@@ -4,7 +4,9 @@
 //!
 //! ECS: put [`FrameAnalysis`] (the settings) on a design entity; [`FrameAnalysisPlugin`]'s
 //! system analyses it in `PostUpdate` whenever its positions, supports, loads, axes or settings
-//! change, and stores [`FrameResults`] (or [`FrameAnalysisFailed`] with the reason).
+//! change, and stores [`FrameResults`] (or [`FrameAnalysisFailed`] with the reason). While the
+//! solver runs on a design its analysis waits ([`FrameAnalysisStale`]) and follows when it
+//! stops: one analysis of 5,000 vertices takes about 0.5 s, too long for every frame.
 
 pub mod design;
 pub mod element;
@@ -20,6 +22,7 @@ use bevy_app::{App, Plugin, PostUpdate};
 use bevy_ecs::prelude::*;
 use nervi_core::mesh::PolyMesh;
 use nervi_core::schema::{Loads, NodeAxes, Positions, Supports};
+use nervi_core::solver::Design;
 
 pub use design::{DEFAULT_SECTION, FrameSettings, SelfWeight, SupportCondition, frame_model};
 pub use model::{FORMAT, FrameModel, Joints, Member, NodalLoad, NodeSupport};
@@ -43,6 +46,10 @@ pub struct FrameResults {
     pub solution: FrameSolution,
     pub sizing: Option<SizingReport>,
 }
+
+/// The design changed while its solver ran: analysed when it stops.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct FrameAnalysisStale;
 
 /// Why the design's frame could not be analysed (a mechanism, missing supports, …).
 #[derive(Component, Debug, Clone, PartialEq)]
@@ -140,6 +147,7 @@ type Inputs<'a> = (
     Option<&'a Loads>,
     Option<&'a NodeAxes>,
     &'a FrameAnalysis,
+    Option<&'a Design>,
 );
 
 type InputChanged = Or<(
@@ -149,10 +157,16 @@ type InputChanged = Or<(
     Changed<Loads>,
     Changed<NodeAxes>,
     Changed<PolyMesh>,
+    With<FrameAnalysisStale>,
 )>;
 
 fn analyse_designs(mut commands: Commands, designs: Query<Inputs, InputChanged>) {
-    for (e, mesh, pos, supports, loads, axes, settings) in &designs {
+    for (e, mesh, pos, supports, loads, axes, settings, design) in &designs {
+        if design.is_some_and(|d| d.running) {
+            commands.entity(e).insert(FrameAnalysisStale);
+            continue;
+        }
+        commands.entity(e).remove::<FrameAnalysisStale>();
         match run(mesh, &pos.0, supports, loads, axes, settings) {
             Ok(r) => {
                 commands.entity(e).insert(r).remove::<FrameAnalysisFailed>();

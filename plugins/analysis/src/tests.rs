@@ -561,6 +561,31 @@ mod gridshell {
         let direct = analyze(&model(6)).unwrap();
         assert_eq!(got.solution.strain_energy, direct.strain_energy);
         assert_eq!(got.solution.displacements, direct.displacements);
+        // While the solver runs on the design the analysis waits, then follows.
+        app.world_mut()
+            .entity_mut(e)
+            .insert(nervi_core::solver::Design {
+                running: true,
+                ..Default::default()
+            });
+        let moved: Vec<_> = d.positions.iter().map(|p| *p * 1.01).collect();
+        app.world_mut()
+            .entity_mut(e)
+            .insert(Positions(moved.clone()));
+        app.update();
+        let stale = app.world().get::<FrameResults>(e).unwrap().model.nodes[7];
+        assert_eq!(stale, d.positions[7].to_array());
+        assert!(app.world().get::<crate::FrameAnalysisStale>(e).is_some());
+        app.world_mut()
+            .get_mut::<nervi_core::solver::Design>(e)
+            .unwrap()
+            .running = false;
+        app.update();
+        assert_eq!(
+            app.world().get::<FrameResults>(e).unwrap().model.nodes[7],
+            moved[7].to_array()
+        );
+        assert!(app.world().get::<crate::FrameAnalysisStale>(e).is_none());
         // Taking the supports away: a failure component naming the problem, no stale results.
         app.world_mut()
             .entity_mut(e)
