@@ -221,8 +221,9 @@ impl FrameSolver {
             .map(|m| member_matrices(model, m))
             .collect::<Result<_, _>>()?;
         let mut values = vec![0.0; self.pattern.nnz()];
+        // Rows of the 12 × 12 member matrix that are unknowns (all, or the translations).
+        let idx: Vec<usize> = element_dofs(dpn).map(|(end, k)| 6 * end + k).collect();
         for (m, (_, _, kg)) in locals.iter().enumerate() {
-            let idx: Vec<usize> = element_dofs(dpn).map(|(end, k)| 6 * end + k).collect();
             for i in 0..width {
                 for j in 0..=i {
                     let s = self.slots[m][i * width + j];

@@ -400,12 +400,8 @@ mod gridshell {
         );
         // The loads: area 1.5 kN/m² on the faces + 3 kN + ρgA of every member (the scene's
         // 0.5 kN/m is replaced by the sections' own weight, see `SelfWeight`).
-        let area: f64 = (0..12 * 12)
-            .map(|f| {
-                let (d, _, _) = dome(12);
-                d.mesh.face_area(&d.positions, f)
-            })
-            .sum();
+        let (d, s, _) = dome(12);
+        let area = d.mesh.total_area(&d.positions);
         let steel = m.material.unit_weight() * m.steel_volume();
         let total = 1.5 * area + 3.0 + steel;
         assert!(
@@ -414,7 +410,6 @@ mod gridshell {
             r.vertical_reaction()
         );
         // Free vertices are in equilibrium: reactions only where held.
-        let (d, s, _) = dome(12);
         for v in (0..d.mesh.n_vertices()).filter(|&v| !s.is_supported(v)) {
             assert!(
                 r.reactions[v].iter().all(|x| x.abs() < 1e-8),
@@ -443,15 +438,7 @@ mod gridshell {
         )
         .unwrap();
         assert!(m.members.iter().all(|m| m.local_z == [2.0, 0.0, 0.0]));
-        let normals = frame_model(
-            &d.mesh,
-            &d.positions,
-            Some(&s),
-            Some(&l),
-            None,
-            &FrameSettings::default(),
-        )
-        .unwrap();
+        let normals = model(4);
         assert!(normals.members.iter().all(|m| m.local_z[2] > 0.0));
         // Edge beams and single members can have their own sections.
         let rhs = crate::section::Section::parse("rhs 200x100x8").unwrap();
