@@ -55,12 +55,7 @@ impl Constraint for EdgeLength {
     }
 
     fn from_scene(weight: f64, table: Option<&serde_json::Value>) -> Result<Self, String> {
-        let t: Table = match table {
-            Some(t) => {
-                serde_json::from_value(t.clone()).map_err(|e| format!("[edge_length] {e}"))?
-            }
-            None => Table::default(),
-        };
+        let t: Table = nervi_core::solver::parse_scene_table(Self::NAME, table)?;
         if let Some(l) = t.target
             && !(l.is_finite() && l > 0.0)
         {

@@ -1,6 +1,7 @@
 //! `nervi bench gp`: per-step timings of the guided projection on the noisy quad dome (with
 //! `equilibrium`, under the scene loader's default loads, see `Scene::from_mesh`).
 //! `nervi bench align`: per-step timings of the stress–curvature alignment.
+//! `nervi bench curvature`: the total-absolute-curvature target at table 6.1's size.
 
 use crate::scene::Scene;
 use nervi_core::mesh::primitives::noisy_quad_dome;
@@ -12,7 +13,6 @@ pub struct GpBench {
     pub grid: usize,
     pub iterations: usize,
     pub constraints: Vec<(String, f64)>,
-    pub reuse: bool,
     pub ordering: Ordering,
 }
 
@@ -20,7 +20,6 @@ pub struct GpBench {
 pub fn run_gp(b: &GpBench, mut line: impl FnMut(Value)) -> Result<(), String> {
     let data = noisy_quad_dome(b.grid, 20.0, 1);
     let mut scene = Scene::from_mesh("bench", data, b.constraints.clone())?;
-    scene.settings.reuse_factorization = b.reuse;
     scene.settings.ordering = b.ordering;
     let mut app = crate::headless_app();
     let world = app.world_mut();
@@ -39,8 +38,6 @@ pub fn run_gp(b: &GpBench, mut line: impl FnMut(Value)) -> Result<(), String> {
             "solve_ms": t.solve_ms,
             "metrics_ms": t.metrics_ms,
             "step_ms": t.step_ms,
-            "refactored": r.refactored,
-            "cg_iterations": r.cg_iterations,
             "trials": r.trials,
             "max_residual": r.max_residual,
             "step_size": r.step_size,
@@ -81,7 +78,6 @@ pub fn run_gp(b: &GpBench, mut line: impl FnMut(Value)) -> Result<(), String> {
         "summary": true,
         "grid": b.grid,
         "constraints": b.constraints.iter().map(|(c, _)| c.clone()).collect::<Vec<_>>(),
-        "reuse_factorization": b.reuse,
         "ordering": format!("{:?}", b.ordering),
         "variables": s.variables,
         "rows": s.rows,
@@ -267,7 +263,28 @@ pub fn run_align(
     let steady = &steps[steps.len().min(1)..];
     let s = world.get::<SolverStats>(e).unwrap();
     let m = world.get::<Metrics>(e).unwrap();
-    line(json!({
+    let mut summary = system_summary(vertices, ordering, s, &steps, steady);
+    summary.extend(json_object(json!({
+        "alignment_mean_deg_after_step_1": first,
+        "alignment_mean_deg": m.get("alignment_mean_deg"),
+        "alignment_p95_deg": m.get("alignment_p95_deg"),
+        "equilibrium_mean_pct": m.get("equilibrium_mean_pct"),
+        "max_displacement_pct_of_span": m.get("max_displacement_pct_of_span"),
+    })));
+    line(Value::Object(summary));
+    Ok(())
+}
+
+/// The summary fields the alignment and curvature benches share: the system's size, the
+/// first step and the mean of the `mean_over` steps (ms).
+fn system_summary(
+    vertices: usize,
+    ordering: Ordering,
+    s: &SolverStats,
+    steps: &[f64],
+    mean_over: &[f64],
+) -> serde_json::Map<String, Value> {
+    json_object(json!({
         "summary": true,
         "vertices": vertices,
         "ordering": format!("{ordering:?}"),
@@ -276,13 +293,77 @@ pub fn run_align(
         "factor_nnz": s.factor_nnz,
         "steps": steps.len(),
         "first_step_ms": steps.first(),
-        "mean_step_ms": steady.iter().sum::<f64>() / steady.len().max(1) as f64,
-        "alignment_mean_deg_after_step_1": first,
-        "alignment_mean_deg": m.get("alignment_mean_deg"),
-        "alignment_p95_deg": m.get("alignment_p95_deg"),
-        "equilibrium_mean_pct": m.get("equilibrium_mean_pct"),
-        "max_displacement_pct_of_span": m.get("max_displacement_pct_of_span"),
-    }));
+        "mean_step_ms": mean_over.iter().sum::<f64>() / mean_over.len().max(1) as f64,
+    }))
+}
+
+fn json_object(v: Value) -> serde_json::Map<String, Value> {
+    match v {
+        Value::Object(m) => m,
+        _ => unreachable!("json! of an object literal"),
+    }
+}
+
+/// `nervi bench curvature`: total absolute curvature minimization (thesis §6.5) of the bumpy
+/// saddle of `smooth_saddle.toml` (bumps vanishing on the boundary) over a 16 m square on
+/// N × N cells triangulated (N = 52: 2,809 vertices, table 6.1's
+/// 2,784-vertex size), boundary fixed, `absolute_curvature` + `fairness`. One JSON line per
+/// step, then a summary with the total seconds.
+pub fn run_curvature(
+    grid: usize,
+    iterations: usize,
+    ordering: Ordering,
+    mut line: impl FnMut(Value),
+) -> Result<(), String> {
+    use nervi_core::mesh::primitives::{quad_grid, triangulate_quads};
+    use std::f64::consts::PI;
+    if grid < 2 || iterations == 0 {
+        return Err("--grid must be at least 2 and --iterations positive".into());
+    }
+    let mut data = triangulate_quads(&quad_grid(grid, grid, 16.0, 16.0));
+    for p in &mut data.positions {
+        let (x, y) = (p.x, p.y);
+        p.z = 0.02 * (x * x - y * y)
+            + 0.3 * (PI * (x + 8.0) / 4.0).sin() * (PI * (y + 8.0) / 4.0).sin();
+    }
+    let vertices = data.positions.len();
+    let constraints = crate::scene::parse_constraint_list("absolute_curvature,fairness", None)?;
+    let mut scene = Scene::from_mesh("bench", data, constraints)?;
+    scene.settings.max_iterations = iterations;
+    scene.settings.ordering = ordering;
+    let mut app = crate::headless_app();
+    let world = app.world_mut();
+    let e = scene.spawn(world);
+    let start = std::time::Instant::now();
+    let mut steps = Vec::new();
+    for k in 0..iterations {
+        let r = step_design(world, e).map_err(|e| e.to_string())?;
+        let m = world.get::<Metrics>(e).unwrap();
+        line(json!({
+            "step": k + 1,
+            "step_ms": r.timings.step_ms,
+            "rows_ms": r.timings.rows_ms,
+            "assembly_ms": r.timings.assembly_ms,
+            "factor_ms": r.timings.factor_ms,
+            "symbolic_ms": r.timings.symbolic_ms,
+            "trials": r.trials,
+            "total_absolute_curvature": m.get("total_absolute_curvature"),
+        }));
+        steps.push(r.timings.step_ms);
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    let s = world.get::<SolverStats>(e).unwrap();
+    let m = world.get::<Metrics>(e).unwrap();
+    let mut summary = system_summary(vertices, ordering, s, &steps, &steps);
+    summary.extend(json_object(json!({
+        "seconds": seconds,
+        "total_absolute_curvature_initial": m.get("total_absolute_curvature_initial"),
+        "total_absolute_curvature": m.get("total_absolute_curvature"),
+        "mesh_energy": m.get("mesh_energy"),
+        "saddle_vertices": m.get("saddle_vertices"),
+        "good_saddles_pct": m.get("good_saddles_pct"),
+    })));
+    line(Value::Object(summary));
     Ok(())
 }
 

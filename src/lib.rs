@@ -24,6 +24,7 @@ impl PluginGroup for NerviPlugins {
             .add(nervi_equilibrium::NerviEquilibriumPlugin)
             // After equilibrium: the alignment reads the force densities it declares.
             .add(nervi_alignment::NerviAlignmentPlugin)
+            .add(nervi_targets::NerviTargetsPlugin)
             // Acts only on designs with a `FrameAnalysis`.
             .add(nervi_analysis::FrameAnalysisPlugin)
             .add(nervi_remesh::RemeshPlugin)

@@ -120,9 +120,6 @@ enum Bench {
         constraints: String,
         #[arg(long)]
         weights: Option<String>,
-        /// Refactor every step instead of reusing the factor as a CG preconditioner.
-        #[arg(long)]
-        no_reuse: bool,
         /// auto, amd or nested_dissection.
         #[arg(long, default_value = "auto")]
         ordering: String,
@@ -142,6 +139,17 @@ enum Bench {
         #[arg(long, default_value_t = 26)]
         rings: usize,
         #[arg(long, default_value_t = 10)]
+        iterations: usize,
+        /// auto, amd or nested_dissection.
+        #[arg(long, default_value = "auto")]
+        ordering: String,
+    },
+    /// Total absolute curvature minimization of a bumpy saddle on N × N triangulated cells
+    /// (N = 52: 2,809 vertices, the size of the thesis's table 6.1, 18 iterations).
+    Curvature {
+        #[arg(long, default_value_t = 52)]
+        grid: usize,
+        #[arg(long, default_value_t = 18)]
         iterations: usize,
         /// auto, amd or nested_dissection.
         #[arg(long, default_value = "auto")]
@@ -219,7 +227,6 @@ fn run(cli: Cli) -> Result<(), String> {
                     iterations,
                     constraints,
                     weights,
-                    no_reuse,
                     ordering,
                     table,
                     sizes,
@@ -245,7 +252,6 @@ fn run(cli: Cli) -> Result<(), String> {
                 grid,
                 iterations,
                 constraints: parse_constraint_list(&constraints, weights.as_deref())?,
-                reuse: !no_reuse,
                 ordering: parse_ordering(&ordering)?,
             };
             run_gp(&b, |v| println!("{v}"))
@@ -258,6 +264,16 @@ fn run(cli: Cli) -> Result<(), String> {
                     ordering,
                 },
         } => nervi::bench::run_align(rings, iterations, parse_ordering(&ordering)?, |v| {
+            println!("{v}")
+        }),
+        Command::Bench {
+            what:
+                Bench::Curvature {
+                    grid,
+                    iterations,
+                    ordering,
+                },
+        } => nervi::bench::run_curvature(grid, iterations, parse_ordering(&ordering)?, |v| {
             println!("{v}")
         }),
         Command::Bench {

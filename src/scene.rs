@@ -133,7 +133,6 @@ pub struct SolverSpec {
     pub delta: Option<f64>,
     pub tolerance: Option<f64>,
     pub step_tolerance: Option<f64>,
-    pub reuse_factorization: Option<bool>,
     /// "auto" (default), "amd" or "nested_dissection".
     pub ordering: Option<String>,
     /// Solve only the non-position unknowns (e.g. force densities of a given geometry).
@@ -648,9 +647,6 @@ fn settings(s: &SolverSpec) -> Result<SolverSettings, String> {
             return Err("[solver] max_trials = 0: a step needs at least one trial".into());
         }
         out.max_trials = t;
-    }
-    if let Some(r) = s.reuse_factorization {
-        out.reuse_factorization = r;
     }
     if let Some(f) = s.freeze_positions {
         out.freeze_positions = f;

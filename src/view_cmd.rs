@@ -36,6 +36,9 @@ pub struct ViewArgs {
     /// Colour the faces by this face scalar instead of planarity (e.g. `misalignment`).
     #[arg(long)]
     pub faces: Option<String>,
+    /// Show the faces as reflection lines (zebra stripes), which break at kinks.
+    #[arg(long)]
+    pub zebra: bool,
     /// Colour the members (beams) by this edge scalar instead of the axial force.
     #[arg(long)]
     pub members: Option<String>,
@@ -90,6 +93,7 @@ pub fn run(args: ViewArgs) -> Result<(), String> {
         window_size: args.size,
         face_scalar: args.faces,
         edge_scalar: args.members,
+        zebra: args.zebra,
         remesh: RemeshStart {
             open: args.remesh_guide.is_some(),
             guide: args.remesh_guide,

@@ -152,7 +152,7 @@ fn bad_input_gives_one_line_errors() {
     assert_one_line_error(
         &nervi(&[
             "solve",
-            "assets/meshes/dome_20x20.obj",
+            "assets/meshes/align_elliptic_dome.obj",
             "--constraints",
             "alignment",
         ]),

@@ -1,9 +1,9 @@
 //! The alignment constraint: the variables and equations of §4.4.1, all of degree ≤ 2.
 //!
-//! Unknowns besides the positions and the equilibrium's force densities w:
-//! - nᶠ per triangle (the shared face-normal block): nᶠ·(edge) = 0, |nᶠ|² = 1;
-//! - cₑ = n_left × n_right per interior edge (3);
-//! - Wᵢ, the extended shape operator (6, symmetric): Wᵢ = Σₑ sym(cₑ dₑᵀ) (eq. 4.5, no 1/Aᵢ);
+//! Unknowns besides the positions, the equilibrium's force densities w and the shape
+//! operators Wᵢ of eq. 4.5 (`nervi_geometry::shape_operator`, a required term shared with the
+//! absolute-curvature target):
+//! - nᶠ per triangle (the shared face-normal block), the oriented unit normal of its face;
 //! - f̄ₑ = wₑ d̄ₑ, the projected force vector per edge (2);
 //! - S̄ᵢ, the projected stress tensor (3): S̄ᵢ = Σₑ sym(f̄ₑ d̄ₑᵀ) (eq. 4.4, no 1/Āᵢ);
 //! - λ₁, λ₂ and a₁, a₂ (2 + 6): Wᵢaₖ = λₖaₖ, |aₖ|² = 1, (a₁ + a₂)·n̂ᵢ = 0 with n̂ᵢ the mean of the
@@ -17,22 +17,18 @@
 //! divided by the scale of the block it defines, so that weight 1 is "as important as the
 //! others" at any size and load.
 
-use crate::measure::{
-    SYM3, edge_frame, edge_normal_products, is_aligned_vertex, measure, shape_operator_components,
-    sym_matrix, sym_outer,
-};
+use crate::measure::{is_aligned_vertex, measure};
 use bevy_ecs::prelude::*;
-use nervi_core::curvature::symmetric_eigen3;
 use nervi_core::mesh::DVec3;
 use nervi_core::prelude::*;
 use nervi_core::solver::{Block, cols3};
 use nervi_equilibrium::{Equilibrium, FORCE_DENSITIES};
-use nervi_geometry::planarity::{
-    FACE_NORMALS, declare_face_normals, init_face_normals, push_face_plane_rows,
+use nervi_geometry::planarity::{FACE_NORMALS, declare_face_normals, init_face_normals};
+use nervi_geometry::shape_operator::{
+    self, SHAPE, SYM3, ShapeOperator, edge_frame, edge_normal_products, push_oriented_normal_rows,
+    read_shape, shape_operator_components, sym_matrix, tangent_eigen,
 };
 
-const EDGE_NORMALS: &str = "alignment_edge_normals";
-const SHAPE: &str = "alignment_shape_operator";
 const EIGENVALUES: &str = "alignment_eigenvalues";
 const DIRECTIONS: &str = "alignment_directions";
 const EDGE_FORCES: &str = "alignment_edge_forces";
@@ -40,6 +36,7 @@ const STRESS: &str = "alignment_stress";
 const AIRY: &str = "alignment_airy";
 
 #[derive(Component, Debug, Clone, PartialEq)]
+#[require(ShapeOperator)]
 pub struct Alignment {
     pub weight: f64,
 }
@@ -48,15 +45,6 @@ impl Default for Alignment {
     fn default() -> Self {
         Self { weight: 1.0 }
     }
-}
-
-fn rms(values: impl Iterator<Item = f64>) -> f64 {
-    let (mut s, mut n) = (0.0, 0usize);
-    for v in values {
-        s += v * v;
-        n += 1;
-    }
-    if n == 0 { 0.0 } else { (s / n as f64).sqrt() }
 }
 
 fn read<const N: usize>(x: &Vars, b: &Block, i: usize) -> [f64; N] {
@@ -105,19 +93,14 @@ impl Constraint for Alignment {
         let mesh = design.mesh;
         let (nv, ne) = (mesh.n_vertices(), mesh.n_edges());
         let l = design.length_scale;
-        let c = edge_normal_products(mesh, design.initial);
-        let w_ops = shape_operator_components(mesh, design.initial, &c);
-        let c_scale = rms(c.iter().map(|c| c.length())).max(1e-3);
-        let w_scale = rms(w_ops.iter().flat_map(|w| *w)).max(c_scale * l);
+        let w_scale = shape_operator::declare(design, layout);
+        declare_face_normals(mesh, layout);
         // Equilibrium declares the force densities first (it is registered first); alone (the
         // finite-difference test), this term declares them itself.
         let fd_scale = match layout.block(FORCE_DENSITIES) {
             Some(b) => b.scale,
             None => layout.add(FORCE_DENSITIES, ne, 1, 1.0).scale,
         };
-        declare_face_normals(mesh, layout);
-        layout.add(EDGE_NORMALS, ne, 3, c_scale);
-        layout.add(SHAPE, nv, 6, w_scale);
         layout.add(EIGENVALUES, nv, 2, w_scale);
         layout.add(DIRECTIONS, nv, 6, 1.0);
         layout.add(EDGE_FORCES, ne, 2, fd_scale * l);
@@ -133,13 +116,7 @@ impl Constraint for Alignment {
                     .into(),
             );
         }
-        if let Some(f) = (0..design.mesh.n_faces()).find(|&f| design.mesh.face_degree(f) != 3) {
-            return Err(format!(
-                "works on triangle meshes (the membrane model of §4.3.2); face {f} has {} \
-                 vertices",
-                design.mesh.face_degree(f)
-            ));
-        }
+        // Triangle meshes only: the shape-operator term it requires checks that.
         Ok(())
     }
 
@@ -147,28 +124,15 @@ impl Constraint for Alignment {
         let mesh = design.mesh;
         let p = design.initial;
         init_face_normals(design, layout, x);
+        // W itself is the shape-operator term's; its tangent eigenpairs are this term's.
         let c = edge_normal_products(mesh, p);
         let w_ops = shape_operator_components(mesh, p, &c);
         let block = |name: &str| layout.block(name).expect("declared in variables");
-        let (cb, wb, lb, ab) = (
-            block(EDGE_NORMALS),
-            block(SHAPE),
-            block(EIGENVALUES),
-            block(DIRECTIONS),
-        );
-        for (e, c) in c.iter().enumerate() {
-            x[cb.col(e, 0)..cb.col(e, 0) + 3].copy_from_slice(&c.to_array());
-        }
+        let (lb, ab) = (block(EIGENVALUES), block(DIRECTIONS));
         for (v, w) in w_ops.iter().enumerate() {
-            x[wb.col(v, 0)..wb.col(v, 0) + 6].copy_from_slice(w);
-            // The tangent eigenpairs of W: the two eigenvectors least aligned with the normal.
-            let n = mesh.vertex_normal(p, v);
-            let (vals, vecs) = symmetric_eigen3(&sym_matrix(w));
-            let mut order = [0, 1, 2];
-            order.sort_by(|&i, &j| vecs[i].dot(n).abs().total_cmp(&vecs[j].dot(n).abs()));
-            for (k, &i) in order[..2].iter().enumerate() {
-                let a = (vecs[i] - n * vecs[i].dot(n)).normalize_or(vecs[i]);
-                x[lb.col(v, k)] = vals[i];
+            let (pairs, _) = tangent_eigen(&sym_matrix(w), mesh.vertex_normal(p, v));
+            for (k, (value, a)) in pairs.into_iter().enumerate() {
+                x[lb.col(v, k)] = value;
                 x[ab.col(v, 3 * k)..ab.col(v, 3 * k) + 3].copy_from_slice(&a.to_array());
             }
         }
@@ -193,10 +157,8 @@ impl Constraint for Alignment {
 
     fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows) {
         let mesh = design.mesh;
-        let inv_l = 1.0 / design.length_scale;
         let (aligned, airy) = Self::vertex_sets(design);
         let nb = x.block(FACE_NORMALS);
-        let cb = x.block(EDGE_NORMALS);
         let wb = x.block(SHAPE);
         let lb = x.block(EIGENVALUES);
         let ab = x.block(DIRECTIONS);
@@ -205,31 +167,15 @@ impl Constraint for Alignment {
         let sb = x.block(STRESS);
         let bb = x.block(AIRY);
 
-        // Triangle normals (planarity writes none for triangles).
+        // Oriented triangle normals (for the tangency rows).
+        let delta = shape_operator::normal_delta(design.length_scale);
         out.par_fill(mesh.n_faces(), |f, out| {
-            push_face_plane_rows(x, nb, f, inv_l, out, mesh.face(f));
+            push_oriented_normal_rows(x, nb, f, mesh.face(f), delta, out);
         });
 
-        // Per edge: cₑ − n_l × n_r = 0 (interior edges) and f̄ₑ − wₑd̄ₑ = 0.
+        // Per edge at an aligned vertex: f̄ₑ − wₑd̄ₑ = 0.
         out.par_fill(mesh.n_edges(), |e, out| {
-            let (a, b, faces) = edge_frame(mesh, e);
-            if let Some((l, r)) = faces {
-                let (lc, rc) = (cols3(nb, l), cols3(nb, r));
-                let (nl, nr) = (x.vec3(nb, l), x.vec3(nb, r));
-                let c = x.vec3(cb, e);
-                let cross = nl.cross(nr);
-                let inv = 1.0 / cb.scale;
-                for k in 0..3 {
-                    let unit = DVec3::AXES[k];
-                    // ∂(u × v)ₖ/∂u = v × eₖ, ∂(u × v)ₖ/∂v = eₖ × u.
-                    let gl = nr.cross(unit) * -inv;
-                    let gr = unit.cross(nl) * -inv;
-                    let mut entries = vec![(cb.col(e, k), inv)];
-                    entries.extend((0..3).map(|j| (lc[j], gl[j])));
-                    entries.extend((0..3).map(|j| (rc[j], gr[j])));
-                    out.push(&entries, (c[k] - cross[k]) * inv);
-                }
-            }
+            let (a, b, _) = edge_frame(mesh, e);
             if !(aligned[a] || aligned[b]) {
                 return;
             }
@@ -260,32 +206,7 @@ impl Constraint for Alignment {
             let mut entries: Vec<(usize, f64)> = Vec::with_capacity(64);
             let incident: Vec<usize> = mesh.vertex_edges(v);
 
-            // Wᵢ − Σₑ sym(cₑ dₑᵀ) = 0.
-            let w = read::<6>(x, wb, v);
-            let inv = 1.0 / wb.scale;
-            for (k, &pair) in SYM3.iter().enumerate() {
-                entries.clear();
-                entries.push((wb.col(v, k), inv));
-                let mut value = w[k];
-                for &e in &incident {
-                    let (a, b, faces) = edge_frame(mesh, e);
-                    if faces.is_none() {
-                        continue;
-                    }
-                    let c = x.vec3(cb, e);
-                    let d = x.position(b) - x.position(a);
-                    value -= sym_outer(c, d, pair);
-                    let (p0, p1) = pair;
-                    let (cc, ac, bc) = (cols3(cb, e), x.position_cols(a), x.position_cols(b));
-                    // ∂/∂c_p0 = ½d_p1, ∂/∂c_p1 = ½d_p0 (summing when p0 = p1); same for d.
-                    for (q, r) in [(p0, p1), (p1, p0)] {
-                        entries.push((cc[q], -0.5 * d[r] * inv));
-                        entries.push((bc[q], -0.5 * c[r] * inv));
-                        entries.push((ac[q], 0.5 * c[r] * inv));
-                    }
-                }
-                out.push(&entries, value * inv);
-            }
+            let w = read_shape(x, wb, v);
 
             // S̄ᵢ − Σₑ sym(f̄ₑ d̄ₑᵀ) = 0.
             let s = read::<3>(x, sb, v);

@@ -3,8 +3,9 @@
 //! densities, eq. 4.4) and its principal curvature directions (from the face normals, eq. 4.5)
 //! coincide. By Proposition 3 only such shapes admit principal meshes in equilibrium.
 //!
-//! One constraint, [`Alignment`], holds every auxiliary unknown and equation of §4.4.1, all of
-//! degree ≤ 2; it works with `equilibrium` (the force densities and the nodal balance) and is
+//! One constraint, [`Alignment`], holds the auxiliary unknowns and equations of §4.4.1 (all of
+//! degree ≤ 2) beyond the shape operator, which is the required term
+//! `nervi_geometry::ShapeOperator` (shared with the absolute-curvature target); it works with `equilibrium` (the force densities and the nodal balance) and is
 //! usually paired with `closeness` and `fairness`. [`measure`] computes the misalignment from
 //! the geometry and the force densities alone, so that it reports what the shape is, not what
 //! the auxiliary unknowns claim.
@@ -66,7 +67,8 @@ pub struct NerviAlignmentPlugin;
 
 impl Plugin for NerviAlignmentPlugin {
     fn build(&self, app: &mut App) {
-        app.add_constraint::<Alignment>()
+        app.add_constraint::<nervi_geometry::ShapeOperator>()
+            .add_constraint::<Alignment>()
             .add_systems(PostUpdate, update_alignment_frames);
     }
 }

@@ -11,7 +11,7 @@
 //!   whose tangent plane is not vertical (|n_z| ≥ 0.01) and where both anisotropies
 //!   |λ₁ − λ₂| / (|λ₁| + |λ₂|) are at least [`MIN_ANISOTROPY`].
 
-use glam::{DMat3, DVec2};
+use glam::DVec2;
 use nervi_core::curvature::principal_from_operator;
 use nervi_core::mesh::{DVec3, PolyMesh};
 use nervi_core::schema::Supports;
@@ -53,73 +53,11 @@ pub fn is_aligned_vertex(mesh: &PolyMesh, supports: Option<&Supports>, v: usize)
     !mesh.is_boundary_vertex(v) && !supports.is_some_and(|s| s.is_supported(v))
 }
 
-/// Index pairs of the six components of a symmetric 3×3 matrix: xx, yy, zz, xy, yz, xz.
-pub const SYM3: [(usize, usize); 6] = [(0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (0, 2)];
-
-/// Component (a, b) of sym(u vᵀ).
-#[inline]
-pub fn sym_outer(u: DVec3, v: DVec3, (a, b): (usize, usize)) -> f64 {
-    0.5 * (u[a] * v[b] + u[b] * v[a])
-}
-
-/// The edge's oriented vector d = v_target − v_origin of its half-edge and its left and right
-/// faces (`None` on the boundary).
-pub fn edge_frame(mesh: &PolyMesh, e: usize) -> (usize, usize, Option<(usize, usize)>) {
-    let h = mesh.edge_halfedge(e);
-    let (a, b) = (mesh.he_origin(h), mesh.he_target(h));
-    let faces = match mesh.edge_faces(e) {
-        [Some(l), Some(r)] => Some((l, r)),
-        _ => None,
-    };
-    (a, b, faces)
-}
-
-/// Per edge, n_left × n_right of the exact unit face normals (zero on the boundary).
-pub fn edge_normal_products(mesh: &PolyMesh, p: &[DVec3]) -> Vec<DVec3> {
-    (0..mesh.n_edges())
-        .map(|e| match edge_frame(mesh, e) {
-            (_, _, Some((l, r))) => mesh.face_normal(p, l).cross(mesh.face_normal(p, r)),
-            _ => DVec3::ZERO,
-        })
-        .collect()
-}
-
-/// Eq. 4.5 (without 1/Aᵢ) per vertex, Wᵢ = Σₑ sym(cₑdₑᵀ) over its interior edges, as the six
-/// components in [`SYM3`] order, from the per-edge products `c`.
-pub fn shape_operator_components(mesh: &PolyMesh, p: &[DVec3], c: &[DVec3]) -> Vec<[f64; 6]> {
-    let mut w = vec![[0.0; 6]; mesh.n_vertices()];
-    for (e, ce) in c.iter().enumerate() {
-        let (a, b, Some(_)) = edge_frame(mesh, e) else {
-            continue;
-        };
-        let d = p[b] - p[a];
-        for (k, &pair) in SYM3.iter().enumerate() {
-            let m = sym_outer(*ce, d, pair);
-            w[a][k] += m;
-            w[b][k] += m;
-        }
-    }
-    w
-}
-
-/// The symmetric matrix of six components in [`SYM3`] order.
-pub fn sym_matrix(w: &[f64; 6]) -> DMat3 {
-    let [xx, yy, zz, xy, yz, xz] = *w;
-    DMat3::from_cols(
-        DVec3::new(xx, xy, xz),
-        DVec3::new(xy, yy, yz),
-        DVec3::new(xz, yz, zz),
-    )
-}
-
-/// Curvature operator of eq. 4.5 at every vertex from the exact face normals.
-pub fn shape_operators_eq45(mesh: &PolyMesh, p: &[DVec3]) -> Vec<DMat3> {
-    let c = edge_normal_products(mesh, p);
-    shape_operator_components(mesh, p, &c)
-        .iter()
-        .map(sym_matrix)
-        .collect()
-}
+/// The one-ring operator of eq. 4.5 and its helpers live with the shape-operator unknowns.
+pub use nervi_geometry::shape_operator::{
+    SYM3, edge_frame, edge_normal_products, shape_operator_components, shape_operators_eq45,
+    sym_matrix, sym_outer,
+};
 
 /// Principal stress directions on the tangent plane normal to `n` from S̄ = (xx, yy, xy):
 /// (unit first direction, anisotropy), or `None` where the plane is vertical or S̄ vanishes.

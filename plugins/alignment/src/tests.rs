@@ -173,10 +173,11 @@ fn a_misaligned_dome_ends_aligned() {
     assert!(metric(&app, e, "equilibrium_mean_pct") < 1.0);
 }
 
-/// The default ordering picks nested dissection on the alignment's wide rows where it saves
-/// fill (676 vertices: AMD's factor is about 1.5× larger), and AMD when asked for.
+/// The default ordering keeps AMD unless nested dissection saves a quarter of the fill
+/// (`AUTO_ND_FILL`). On the alignment at 676 vertices it saves 17 % (5.06M against 6.10M
+/// factor entries; with face-normal and cₑ unknowns in the shape operator it saved a third).
 #[test]
-fn auto_ordering_takes_nested_dissection_where_it_saves_fill() {
+fn auto_ordering_follows_the_fill_rule() {
     use nervi_core::solver::{DesignSettings, Ordering};
     let nnz = |ordering| {
         let mut data = disk(10.0, 15, 45);
@@ -199,8 +200,13 @@ fn auto_ordering_takes_nested_dissection_where_it_saves_fill() {
         nnz(Ordering::Amd),
         nnz(Ordering::NestedDissection),
     );
-    assert!((nd as f64) < 0.75 * amd as f64, "nd {nd}, amd {amd}");
-    assert_eq!(auto, nd, "auto {auto}, amd {amd}, nd {nd}");
+    assert!(nd < amd, "nd {nd}, amd {amd}");
+    let expected = if nd as f64 <= nervi_core::solver::AUTO_ND_FILL * amd as f64 {
+        nd
+    } else {
+        amd
+    };
+    assert_eq!(auto, expected, "auto {auto}, amd {amd}, nd {nd}");
 }
 
 #[test]

@@ -229,10 +229,7 @@ struct EquilibriumTable {
 
 impl EquilibriumTable {
     fn parse(table: Option<&serde_json::Value>) -> Result<Self, String> {
-        match table {
-            None => Ok(Self::default()),
-            Some(t) => serde_json::from_value(t.clone()).map_err(|e| format!("[equilibrium] {e}")),
-        }
+        nervi_core::solver::parse_scene_table("equilibrium", table)
     }
 
     fn mode(&self) -> Result<EquilibriumMode, String> {

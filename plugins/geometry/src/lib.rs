@@ -1,6 +1,6 @@
 //! Nervi's geometric constraints and energies (DESIGN §4): fixed vertices and handles,
 //! closeness to a reference surface, gliding along boundary curves, fairness, planarity,
-//! circular faces and conical vertices. Each is one component type implementing
+//! circular faces, conical vertices, and the shape-operator unknowns that curvature terms share. Each is one component type implementing
 //! [`nervi_core::solver::Constraint`], registered by [`NerviGeometryPlugin`].
 
 /// The closest-point tree lives in the core (shared with remeshing).
@@ -13,6 +13,7 @@ pub mod fixed;
 pub mod gliding;
 pub mod offset;
 pub mod planarity;
+pub mod shape_operator;
 
 pub use circular::Circularity;
 pub use closeness::Closeness;
@@ -21,6 +22,7 @@ pub use fairness::Fairness;
 pub use fixed::{FixedVertices, HandleTargets};
 pub use gliding::Gliding;
 pub use planarity::{FACE_NORMALS_BLOCK, FaceNormals, Planarity};
+pub use shape_operator::ShapeOperator;
 
 use bevy_app::{App, Plugin};
 use nervi_core::solver::{NerviAppExt, NerviBlockExt};
@@ -40,6 +42,7 @@ impl Plugin for NerviGeometryPlugin {
             .add_constraint::<Planarity>()
             .add_constraint::<Circularity>()
             .add_constraint::<Conical>()
+            .add_constraint::<ShapeOperator>()
             .add_energy::<Closeness>()
             .add_energy::<Fairness>()
             .add_block_mirror(FACE_NORMALS_BLOCK);

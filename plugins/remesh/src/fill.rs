@@ -183,8 +183,8 @@ fn fill_one(ex: &mut Extracted, surface: &Surface, chain: &[usize], h: f64) {
 /// Triangulates the gap polygon between `inner` (output side) and `outer` (input boundary
 /// side), both running from the same first to the same last vertex, by ear clipping in the
 /// tangent plane, best-shaped ear first (the cleanup then pairs the triangles into quads).
-/// A gap whose polygon folds in that plane (no valid ear) is left open rather than filled
-/// with overlapping faces.
+/// A gap whose polygon folds in that plane (no valid ear) is zipped in 3D instead
+/// ([`zip_gap`]).
 fn triangulate_gap(ex: &mut Extracted, inner: &[usize], outer: &[usize], normal: DVec3) {
     // Counter-clockwise: outer forward, then inner backward.
     let mut poly: Vec<usize> = outer.to_vec();
@@ -214,17 +214,46 @@ fn triangulate_gap(ex: &mut Extracted, inner: &[usize], outer: &[usize], normal:
             })
             .max_by(|p, q| p.0.total_cmp(&q.0));
         let Some((_, i)) = best else {
+            zip_gap(ex, inner, outer);
             return;
         };
         tris.push([left[(i + k - 1) % k], left[i], left[(i + 1) % k]]);
         left.remove(i);
     }
     if ear_quality(pts[left[0]], pts[left[1]], pts[left[2]]) <= 0.0 {
+        zip_gap(ex, inner, outer);
         return;
     }
     tris.push([left[0], left[1], left[2]]);
     ex.faces
         .extend(tris.iter().map(|t| t.iter().map(|&i| poly[i]).collect()));
+}
+
+/// The fallback for a gap whose polygon folds in the tangent plane (its output chain crosses
+/// itself there, seen on a twisted dome): a strip of triangles zipped between the two chains
+/// in 3D, each step advancing along the chain whose next vertex gives the shorter diagonal.
+/// It needs no plane, so the gap is closed instead of left as a slit into the surface.
+fn zip_gap(ex: &mut Extracted, inner: &[usize], outer: &[usize]) {
+    let d = |a: usize, b: usize| ex.positions[a].distance(ex.positions[b]);
+    let (m, n) = (inner.len() - 1, outer.len() - 1);
+    let (mut i, mut j) = (0, 0);
+    let mut tris = Vec::new();
+    while i < m || j < n {
+        let along_outer =
+            i == m || (j < n && d(inner[i], outer[j + 1]) <= d(inner[i + 1], outer[j]));
+        // Same orientation as the ear clipping's polygon (outer forward, inner backward).
+        let t = if along_outer {
+            j += 1;
+            [outer[j - 1], outer[j], inner[i]]
+        } else {
+            i += 1;
+            [inner[i], inner[i - 1], outer[j]]
+        };
+        if t[0] != t[1] && t[1] != t[2] && t[0] != t[2] {
+            tris.push(t.to_vec());
+        }
+    }
+    ex.faces.extend(tris);
 }
 
 /// Smallest angle of the triangle (radians), or 0 if it is clockwise or degenerate.

@@ -19,6 +19,7 @@ pub mod screenshot;
 pub mod solver_host;
 pub mod undo;
 pub mod viewport;
+pub mod zebra;
 
 pub use overlays::{
     Cross, CrossField, CrossFieldSource, EdgeScalar, EdgeScalarReader, EdgeScalarSource,
@@ -53,6 +54,8 @@ pub struct ViewerConfig {
     /// Start with the beams coloured by the edge scalar of this name (if the design has it;
     /// `axial_force`, the default, is the force colouring).
     pub edge_scalar: Option<String>,
+    /// Start with the reflection-line (zebra) view of the faces.
+    pub zebra: bool,
     /// Remesh panel actions at start-up (`--remesh-preview`, `--remesh EDGE`, …).
     pub remesh: remesh::RemeshStart,
     /// Prepares each remeshed design before it is shown.
@@ -69,6 +72,7 @@ impl Default for ViewerConfig {
             window_size: (1440, 900),
             face_scalar: None,
             edge_scalar: None,
+            zebra: false,
             remesh: Default::default(),
             on_remeshed: None,
         }
@@ -80,6 +84,7 @@ pub struct NerviRenderPlugin;
 
 impl Plugin for NerviRenderPlugin {
     fn build(&self, app: &mut App) {
+        app.add_plugins(zebra::ZebraPlugin);
         use camera::*;
         app.init_resource::<FrameRequest>()
             .init_resource::<PointerCapture>()
@@ -190,6 +195,7 @@ pub fn run_viewer(design: LoadedDesign, config: ViewerConfig) -> Result<(), Stri
         // The members coloured, the faces step back unless a face colouring was asked for.
         plain_faces: edge_scalar.is_some() && config.face_scalar.is_none(),
         edge_scalar,
+        zebra: config.zebra,
         ..Default::default()
     })
     .insert_resource(remesh::RemeshPanel::new(config.remesh))

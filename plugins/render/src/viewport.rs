@@ -6,6 +6,7 @@ use crate::colormap::{self, STEEL};
 use crate::mesh_build::{Beam, Buffers, beam_buffers, face_buffers, to_vec3};
 use crate::overlays::EdgeScalar;
 use crate::solver_host::Snapshot;
+use crate::zebra::ZebraMaterial;
 use bevy::asset::RenderAssetUsages;
 use bevy::camera::visibility::RenderLayers;
 use bevy::camera::{CameraOutputMode, Viewport};
@@ -32,6 +33,8 @@ pub struct ViewSettings {
     pub face_scalar: Option<usize>,
     /// Faces in one neutral colour instead (so that a member colouring reads on its own).
     pub plain_faces: bool,
+    /// Faces as reflection lines (zebra) instead of any colouring: kinks break the stripes.
+    pub zebra: bool,
     /// Member colouring: `None` the axial force, `Some(k)` the k-th edge scalar of the
     /// snapshot (falls back to the axial force when the design has none).
     pub edge_scalar: Option<usize>,
@@ -49,6 +52,7 @@ impl Default for ViewSettings {
             show_crosses: true,
             face_scalar: None,
             plain_faces: false,
+            zebra: false,
             edge_scalar: None,
         }
     }
@@ -111,6 +115,9 @@ pub(crate) struct DesignMeshes {
 pub(crate) struct FacesMesh;
 #[derive(Component)]
 pub(crate) struct BeamsMesh;
+/// The same face mesh drawn with [`ZebraMaterial`], shown instead of [`FacesMesh`].
+#[derive(Component)]
+pub(crate) struct ZebraFaces;
 
 /// Width of the egui side panel in logical pixels (the camera renders right of it).
 #[derive(Resource, Debug, Default, Clone, Copy)]
@@ -120,6 +127,7 @@ pub(crate) fn setup_viewport(
     mut commands: Commands,
     mut meshes: ResMut<Assets<Mesh>>,
     mut materials: ResMut<Assets<StandardMaterial>>,
+    mut zebra_materials: ResMut<Assets<ZebraMaterial>>,
     mut egui_settings: ResMut<EguiGlobalSettings>,
 ) {
     commands.insert_resource(ClearColor(Color::srgb(0.80, 0.84, 0.88)));
@@ -184,6 +192,12 @@ pub(crate) fn setup_viewport(
         })),
     ));
     commands.spawn((
+        ZebraFaces,
+        Mesh3d(faces.clone()),
+        MeshMaterial3d(zebra_materials.add(ZebraMaterial::new(10.0, false))),
+        Visibility::Hidden,
+    ));
+    commands.spawn((
         BeamsMesh,
         Mesh3d(beams.clone()),
         MeshMaterial3d(materials.add(StandardMaterial {
@@ -220,14 +234,21 @@ fn to_mesh(mut b: Buffers) -> Mesh {
     .with_inserted_indices(Indices::U32(b.indices))
 }
 
+/// The visibility of the faces, the zebra faces and the beams (`Has` tells which).
+type DrawnLayers<'w, 's> = Query<
+    'w,
+    's,
+    (&'static mut Visibility, Has<FacesMesh>, Has<ZebraFaces>),
+    Or<(With<FacesMesh>, With<BeamsMesh>, With<ZebraFaces>)>,
+>;
+
 pub(crate) fn update_design_meshes(
     snapshot: Res<Snapshot>,
     settings: Res<ViewSettings>,
     mut state: ResMut<DesignMeshes>,
     mut legend: ResMut<LegendInfo>,
     mut meshes: ResMut<Assets<Mesh>>,
-    mut faces_vis: Query<&mut Visibility, (With<FacesMesh>, Without<BeamsMesh>)>,
-    mut beams_vis: Query<&mut Visibility, (With<BeamsMesh>, Without<FacesMesh>)>,
+    mut layers: DrawnLayers,
 ) {
     let key = (snapshot.revision, settings.clone());
     if state.drawn.as_ref() == Some(&key) {
@@ -311,11 +332,12 @@ pub(crate) fn update_design_meshes(
             Visibility::Hidden
         }
     };
-    for mut v in &mut faces_vis {
-        *v = show(settings.show_faces);
-    }
-    for mut v in &mut beams_vis {
-        *v = show(settings.show_beams);
+    for (mut v, faces, zebra) in &mut layers {
+        *v = show(match (faces, zebra) {
+            (true, _) => settings.show_faces && !settings.zebra,
+            (_, true) => settings.show_faces && settings.zebra,
+            _ => settings.show_beams,
+        });
     }
     *legend = LegendInfo {
         planarity_max_pct: colormap::max_abs(&errors),

@@ -1,6 +1,5 @@
 //! Sparse Cholesky of the normal matrix (faer), with the symbolic analysis kept while the
-//! pattern is unchanged, and preconditioned conjugate gradients that reuse an older numeric
-//! factor while it still pays (the normal matrix changes little between steps).
+//! pattern is unchanged.
 
 use super::sparse::SymmetricPattern;
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -27,7 +26,8 @@ pub enum Ordering {
 
 /// Nested dissection must save this much fill to be chosen by [`Ordering::Auto`]: on the
 /// quad-dome grids its factor is 0.84–0.99 of AMD's and the steps are no faster; on the
-/// alignment's wider rows it is 0.67 and the steps are 1.7× faster.
+/// alignment at 676 vertices 0.83 (it was 0.67, and the steps 1.7× faster, while the shape
+/// operator had face-normal and edge unknowns).
 pub const AUTO_ND_FILL: f64 = 0.75;
 
 /// A numeric Cholesky factor LLᵀ = P N Pᵀ of the normal matrix.
@@ -134,87 +134,6 @@ impl Factor {
     }
 }
 
-/// Scratch vectors of the conjugate-gradient loop, kept between steps.
-#[derive(Debug, Default)]
-pub(crate) struct CgScratch {
-    r: Vec<f64>,
-    z: Vec<f64>,
-    p: Vec<f64>,
-    q: Vec<f64>,
-}
-
-/// When conjugate gradients stop.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct CgLimits {
-    /// Relative residual ‖b − Ny‖ / ‖b‖.
-    pub tol: f64,
-    pub max_iter: usize,
-}
-
-/// Solves N y = b by conjugate gradients preconditioned with `factor` (of an earlier N),
-/// starting from y = 0 (so r₀ = b without a product: a failed attempt costs less). Returns the iterations used, or `None` if the relative residual did not
-/// fall below the tolerance within the limit, or visibly will not (then `y` holds the last
-/// iterate).
-pub(crate) fn pcg(
-    (pattern, matrix): (&SymmetricPattern, &[f64]),
-    factor: &mut Factor,
-    b: &[f64],
-    y: &mut [f64],
-    CgLimits { tol, max_iter }: CgLimits,
-    s: &mut CgScratch,
-) -> Option<usize> {
-    let n = b.len();
-    for v in [&mut s.r, &mut s.z, &mut s.p, &mut s.q] {
-        v.resize(n, 0.0);
-    }
-    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-    let b_norm = dot(b, b).sqrt();
-    y.fill(0.0);
-    if b_norm == 0.0 {
-        return Some(0);
-    }
-    s.r.copy_from_slice(b);
-    s.z.copy_from_slice(&s.r);
-    factor.solve_in_place(&mut s.z);
-    s.p.copy_from_slice(&s.z);
-    let mut rz = dot(&s.r, &s.z);
-    for it in 1..=max_iter {
-        pattern.mul(matrix, &s.p, &mut s.q);
-        let pq = dot(&s.p, &s.q);
-        if pq <= 0.0 || !pq.is_finite() {
-            return None;
-        }
-        let alpha = rz / pq;
-        for (y, p) in y.iter_mut().zip(&s.p) {
-            *y += alpha * p;
-        }
-        for (r, q) in s.r.iter_mut().zip(&s.q) {
-            *r -= alpha * q;
-        }
-        let rel = dot(&s.r, &s.r).sqrt() / b_norm;
-        if rel <= tol {
-            return Some(it);
-        }
-        // Give up early when the observed rate cannot reach `tol` within the budget: a failed
-        // attempt then costs one iteration, not the whole budget.
-        if it < max_iter {
-            let rate = rel.powf(1.0 / it as f64);
-            if rate >= 1.0 || (tol.ln() / rate.ln()) > max_iter as f64 {
-                return None;
-            }
-        }
-        s.z.copy_from_slice(&s.r);
-        factor.solve_in_place(&mut s.z);
-        let rz_new = dot(&s.r, &s.z);
-        let beta = rz_new / rz;
-        rz = rz_new;
-        for (p, z) in s.p.iter_mut().zip(&s.z) {
-            *p = z + beta * *p;
-        }
-    }
-    None
-}
-
 #[cfg(test)]
 mod tests {
     use super::super::normal::{NormalPattern, RowPattern};
@@ -243,7 +162,7 @@ mod tests {
     }
 
     #[test]
-    fn cholesky_solves_and_pcg_with_own_factor_converges_at_once() {
+    fn cholesky_solves_the_chain_with_every_ordering() {
         for ordering in [Ordering::Auto, Ordering::Amd, Ordering::NestedDissection] {
             let (p, vals, b) = chain(200);
             let mut f = Factor::analyse(&p, ordering, true).unwrap();
@@ -260,20 +179,6 @@ mod tests {
             assert!(err < 1e-9, "{ordering:?}: residual {err}");
             // All unknowns tied to y0 = 1 up to the tiny regularization.
             assert!((y[199] - 1.0).abs() < 1e-3, "{}", y[199]);
-            let mut y2 = vec![0.0; y.len()];
-            let limits = CgLimits {
-                tol: 1e-10,
-                max_iter: 5,
-            };
-            let it = pcg(
-                (&p, &vals),
-                &mut f,
-                &b,
-                &mut y2,
-                limits,
-                &mut CgScratch::default(),
-            );
-            assert!(matches!(it, Some(1) | Some(2)), "{it:?}");
         }
     }
 

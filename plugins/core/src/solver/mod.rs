@@ -23,7 +23,7 @@ pub mod term;
 
 pub use cache::TopologyCache;
 pub use damping::{MAX_EPSILON, SUFFICIENT_DECREASE};
-pub use factor::{Factor, NotPositiveDefinite, Ordering};
+pub use factor::{AUTO_ND_FILL, Factor, NotPositiveDefinite, Ordering};
 pub use layout::{Block, Layout, LayoutBuilder, POSITIONS};
 pub use mirror::{BlockKey, BlockMirrors, BlockValues, NerviBlockExt};
 pub use projection::{GuidedProjection, SolveError, StepReport};
@@ -35,7 +35,7 @@ pub use settings::{
 pub use sparse::SymmetricPattern;
 pub use term::{
     Constraint, DesignRef, DynTerm, HARD_WEIGHT, NerviAppExt, TermEntry, TermKind, TermRegistry,
-    Vars, cols3,
+    Vars, cols3, parse_scene_table,
 };
 
 use crate::mesh::DVec3;

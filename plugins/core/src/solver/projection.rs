@@ -6,7 +6,7 @@
 //! (`held.rs`).
 
 use super::damping::{Damping, SUFFICIENT_DECREASE};
-use super::factor::{CgLimits, CgScratch, Factor, pcg};
+use super::factor::Factor;
 use super::held::Elimination;
 use super::layout::{Layout, LayoutBuilder};
 use super::normal::{NormalPattern, RowPattern};
@@ -57,9 +57,6 @@ pub struct StepReport {
     pub iteration: usize,
     pub timings: StepTimings,
     pub converged: bool,
-    /// Whether the last trial refactored (false: solved by CG on an older factor).
-    pub refactored: bool,
-    pub cg_iterations: usize,
     pub step_size: f64,
     /// Largest |φ| over constraint rows after the step.
     pub max_residual: f64,
@@ -70,13 +67,6 @@ pub struct StepReport {
     pub trials: usize,
     pub accepted: bool,
 }
-
-/// CG on the previous factor is tried only after a step smaller than this (scaled unknowns).
-const REUSE_AFTER_STEP: f64 = 0.05;
-
-/// After failed CG attempts the next ones are skipped for 2, 4, 8, … steps, up to this many:
-/// a failure costs a solve and two products, so repeated ones must become rare.
-const MAX_REUSE_BACKOFF: usize = 32;
 
 /// A factorization that is not positive definite raises ε at most this many times.
 const MAX_INDEFINITE_RAISES: usize = 8;
@@ -160,36 +150,8 @@ struct System {
     matrix: Vec<f64>,
     b: Vec<f64>,
     y: Vec<f64>,
-    cg: CgScratch,
-    /// The factor holds a numeric factorization of this pattern (usable as preconditioner).
-    numeric_valid: bool,
-    reuse: ReusePolicy,
     factorizations: usize,
     indefinite_raises: usize,
-}
-
-/// When to try conjugate gradients on the previous factor instead of refactoring.
-///
-/// CG gets `cg_max_iterations` and gives up after its first iteration when its rate cannot
-/// reach the tolerance in them; after a failure (early steps, large changes) it is not tried
-/// again for 1, 2, 4, … steps, so failed attempts cost little over a solve. The budget is a
-/// count, not a share of measured factorization time: a time-based budget made the same solve
-/// take different paths from run to run.
-#[derive(Debug, Default, Clone)]
-struct ReusePolicy {
-    backoff: usize,
-    skip: usize,
-}
-
-impl ReusePolicy {
-    fn record(&mut self, success: bool) {
-        if success {
-            self.backoff = 0;
-        } else {
-            self.backoff = (2 * self.backoff).clamp(2, MAX_REUSE_BACKOFF);
-            self.skip = self.backoff;
-        }
-    }
 }
 
 struct Term<'w> {
@@ -345,7 +307,6 @@ impl GuidedProjection {
         let (normal, factor) = (sys.normal.as_ref()?, sys.factor.as_mut()?);
         let t = Instant::now();
         factor.factorize(normal, &sys.matrix).ok()?;
-        sys.numeric_valid = true;
         Some(ms(t))
     }
 
@@ -491,8 +452,12 @@ impl GuidedProjection {
         // design was edited since (its components' change ticks or its positions).
         let t = Instant::now();
         let ticks = input_ticks(world, e);
-        if !self.rows_valid || edited || ticks != self.input_ticks || mask_changed {
-            let vars = Vars { x: &self.x, layout };
+        let vars = Vars { x: &self.x, layout };
+        // Every term sees the new point (no short-circuit): each may reweight.
+        let reweighted = terms
+            .iter()
+            .fold(false, |any, t| t.term.begin_step(&design, &vars) | any);
+        if reweighted || !self.rows_valid || edited || ticks != self.input_ticks || mask_changed {
             compute_rows(&mut self.rows, &terms, &design, &vars);
         }
         self.input_ticks = ticks;
@@ -524,24 +489,14 @@ impl GuidedProjection {
 
         // 3. Trials: solve, bound, evaluate; accept a sufficient decrease, else raise ε.
         let (mut factor_ms, mut solve_ms) = (0.0, 0.0);
-        let mut cg_iterations = 0;
-        let mut refactored = false;
         let mut trials = Vec::new();
         let mut accepted: Option<(Evaluation, f64)> = None;
         let mut step_size = 0.0;
         let max_trials = settings.max_trials.max(1);
         while trials.len() < max_trials {
-            // CG on an older factor only for the first trial (a retrial changes ε a lot), and
-            // only after a small step: after a large one the matrix has changed too much for
-            // the old factor to precondition it, and a failed attempt costs solves for nothing.
-            let reuse = trials.is_empty()
-                && settings.reuse_factorization
-                && self.stats.step_size < REUSE_AFTER_STEP;
-            let solved = sys.solve(reuse, settings, &mut self.damping)?;
+            let solved = sys.solve(&mut self.damping)?;
             factor_ms += solved.factor_ms;
             solve_ms += solved.solve_ms;
-            cg_iterations += solved.cg_iterations;
-            refactored = solved.refactored;
             if !sys.y.iter().all(|v| v.is_finite()) {
                 return Err(SolveError::NonFiniteStep);
             }
@@ -661,8 +616,6 @@ impl GuidedProjection {
         s.merit = end.merit;
         s.trials += trials.len();
         s.rejected_trials += rejected;
-        s.refactored = refactored;
-        s.cg_iterations = cg_iterations;
         s.step_size = step_size;
         let n_trials = trials.len();
         let record = StepRecord {
@@ -689,8 +642,6 @@ impl GuidedProjection {
             iteration: s.iterations,
             timings: s.last,
             converged,
-            refactored,
-            cg_iterations,
             step_size,
             max_residual,
             merit_before,
@@ -833,7 +784,6 @@ impl System {
         };
         self.normal = Some(normal);
         self.factor = Some(factor);
-        self.numeric_valid = false;
         Ok(Some(Analysis {
             ms: ms(t),
             ..analysis
@@ -855,49 +805,20 @@ impl System {
         }
     }
 
-    /// Solves the assembled system into `y`: CG on the previous factor when `reuse` and that
-    /// is cheap, else a fresh factorization (raising ε while it is not positive definite).
-    fn solve(
-        &mut self,
-        reuse: bool,
-        settings: &SolverSettings,
-        damping: &mut Damping,
-    ) -> Result<Solved, SolveError> {
+    /// Solves the assembled system into `y` by a fresh factorization, raising ε while it is
+    /// not positive definite. (Conjugate gradients preconditioned by the previous step's factor
+    /// were tried and dropped: on no benchmark did they converge, though the normal matrix
+    /// changes by only 5e-5–3e-3 between steps — the weak rows, fairness and ε², change a lot
+    /// relative to themselves — so every attempt cost a solve and a product for nothing.)
+    fn solve(&mut self, damping: &mut Damping) -> Result<Solved, SolveError> {
         let normal = self.normal.as_ref().expect("analysed");
         let factor = self.factor.as_mut().expect("analysed");
-        let n = normal.n;
         self.y.clear();
-        self.y.resize(n, 0.0);
-        let mut solve_ms = 0.0;
-        if reuse && self.numeric_valid {
-            if self.reuse.skip == 0 {
-                let t = Instant::now();
-                let limits = CgLimits {
-                    tol: settings.cg_tolerance,
-                    max_iter: settings.cg_max_iterations,
-                };
-                let system = (&normal.csc, self.matrix.as_slice());
-                let result = pcg(system, factor, &self.b, &mut self.y, limits, &mut self.cg);
-                self.reuse.record(result.is_some());
-                solve_ms += ms(t);
-                if let Some(it) = result {
-                    return Ok(Solved {
-                        refactored: false,
-                        cg_iterations: it,
-                        factor_ms: 0.0,
-                        solve_ms,
-                    });
-                }
-                self.y.fill(0.0);
-            } else {
-                self.reuse.skip -= 1;
-            }
-        }
+        self.y.resize(normal.n, 0.0);
         let t = Instant::now();
         let mut raised = 0;
         while factor.factorize(normal, &self.matrix).is_err() {
             if raised == MAX_INDEFINITE_RAISES {
-                self.numeric_valid = false;
                 return Err(SolveError::Singular {
                     epsilon: damping.epsilon(),
                 });
@@ -909,7 +830,6 @@ impl System {
             raised += 1;
             self.indefinite_raises += 1;
         }
-        self.numeric_valid = true;
         self.factorizations += 1;
         let factor_ms = ms(t);
         let t = Instant::now();
@@ -917,10 +837,8 @@ impl System {
         factor.solve_in_place(&mut self.y);
         let direct_ms = ms(t);
         Ok(Solved {
-            refactored: true,
-            cg_iterations: 0,
             factor_ms,
-            solve_ms: solve_ms + direct_ms,
+            solve_ms: direct_ms,
         })
     }
 
@@ -953,8 +871,6 @@ impl System {
 
 /// How [`System::solve`] solved.
 struct Solved {
-    refactored: bool,
-    cg_iterations: usize,
     factor_ms: f64,
     solve_ms: f64,
 }

@@ -21,13 +21,6 @@ pub struct SolverSettings {
     /// |φ| changed by less than 0.1 % (no more improvement: constraints balanced by energies).
     pub tolerance: f64,
     pub step_tolerance: f64,
-    /// Reuse the last numeric factor as a CG preconditioner while that converges quickly.
-    pub reuse_factorization: bool,
-    /// Relative residual of the step's increment at which preconditioned CG stops (the step
-    /// itself is a linearization: 1e-7 costs nothing in the outer convergence).
-    pub cg_tolerance: f64,
-    /// CG iterations after which a fresh factorization is cheaper.
-    pub cg_max_iterations: usize,
     pub ordering: Ordering,
     /// Let faer factorize on all rayon threads. Off by default: on the 2-core machines this
     /// project is measured on, the parallel factorization of the 100×100 dome with
@@ -65,9 +58,6 @@ impl Default for SolverSettings {
             steps_per_frame: 1,
             tolerance: 1e-6,
             step_tolerance: 1e-5,
-            reuse_factorization: true,
-            cg_tolerance: 1e-7,
-            cg_max_iterations: 12,
             ordering: Ordering::Auto,
             parallel_factorization: false,
             freeze_positions: false,
@@ -180,9 +170,6 @@ pub struct SolverStats {
     pub rejected_trials: usize,
     pub factorizations: usize,
     pub symbolic_analyses: usize,
-    /// Whether the last step refactored (false: solved by CG on an older factor).
-    pub refactored: bool,
-    pub cg_iterations: usize,
     /// Largest change of a scaled unknown in the last step.
     pub step_size: f64,
     pub last: StepTimings,

@@ -182,11 +182,33 @@ pub trait Constraint: Component<Mutability = bevy_ecs::component::Mutable> + Def
     /// rows that pull them there.
     fn held(&self, _design: &DesignRef, _layout: &Layout, _out: &mut Vec<(usize, f64)>) {}
 
+    /// Called once at the start of every step, before any rows, with the unknowns the step
+    /// linearizes at: an iteratively reweighted term (IRLS, thesis §5.5, §6.5) refreshes its
+    /// weights here (interior mutability), and they stay fixed through the step's trials, so
+    /// that its rows are differentiable as written and the trials' merits compare like with
+    /// like. Returns true when its rows changed: the solver then recomputes the rows at this
+    /// point instead of reusing those of the last accepted trial.
+    fn begin_step(&self, _design: &DesignRef, _x: &Vars) -> bool {
+        false
+    }
+
     /// Linearized rows at the current unknowns.
     fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows);
 
     /// Metrics in physical units at the current unknowns.
     fn metrics(&self, _design: &DesignRef, _x: &Vars, _out: &mut Metrics) {}
+}
+
+/// A term's scene table `[name]` read into its settings struct (all optional: no table is
+/// the struct's default), with serde's message prefixed by the table's name.
+pub fn parse_scene_table<T: serde::de::DeserializeOwned + Default>(
+    name: &str,
+    table: Option<&serde_json::Value>,
+) -> Result<T, String> {
+    match table {
+        None => Ok(T::default()),
+        Some(t) => serde_json::from_value(t.clone()).map_err(|e| format!("[{name}] {e}")),
+    }
 }
 
 /// Whether a term's rows are constraints or energy (see module docs).
@@ -204,6 +226,7 @@ pub trait DynTerm: Send + Sync {
     fn check(&self, design: &DesignRef, layout: &Layout) -> Result<(), String>;
     fn initialize(&self, design: &DesignRef, layout: &Layout, x: &mut [f64]);
     fn held(&self, design: &DesignRef, layout: &Layout, out: &mut Vec<(usize, f64)>);
+    fn begin_step(&self, design: &DesignRef, x: &Vars) -> bool;
     fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows);
     fn metrics(&self, design: &DesignRef, x: &Vars, out: &mut Metrics);
 }
@@ -226,6 +249,9 @@ impl<T: Constraint> DynTerm for T {
     }
     fn held(&self, d: &DesignRef, l: &Layout, out: &mut Vec<(usize, f64)>) {
         Constraint::held(self, d, l, out)
+    }
+    fn begin_step(&self, d: &DesignRef, x: &Vars) -> bool {
+        Constraint::begin_step(self, d, x)
     }
     fn rows(&self, d: &DesignRef, x: &Vars, out: &mut Rows) {
         Constraint::rows(self, d, x, out)

@@ -215,38 +215,6 @@ fn not_positive_definite_raises_epsilon_and_reports_it() {
 }
 
 #[test]
-fn reused_factor_gives_the_direct_solution() {
-    let run = |reuse: bool| {
-        let mut app = app();
-        app.world_mut()
-            .resource_mut::<SolverSettings>()
-            .reuse_factorization = reuse;
-        let e = spawn_design(app.world_mut(), "t", quad_grid(3, 3, 3.0, 3.0));
-        app.world_mut()
-            .entity_mut(e)
-            .insert(EdgeLength { len: 2.0 });
-        let mut refactored = Vec::new();
-        for _ in 0..4 {
-            refactored.push(step_design(app.world_mut(), e).unwrap().refactored);
-        }
-        (
-            app.world().get::<Positions>(e).unwrap().0.clone(),
-            refactored,
-        )
-    };
-    let (direct, r1) = run(false);
-    let (reused, r2) = run(true);
-    assert!(r1.iter().all(|&r| r));
-    assert!(r2[0] && r2[1..].iter().any(|&r| !r), "{r2:?}");
-    let diff = direct
-        .iter()
-        .zip(&reused)
-        .map(|(a, b)| (*a - *b).length())
-        .fold(0.0, f64::max);
-    assert!(diff < 1e-6, "{diff}");
-}
-
-#[test]
 fn pattern_change_redoes_the_symbolic_analysis_only_then() {
     let mut app = app();
     let e = spawn_design(app.world_mut(), "t", quad_grid(2, 2, 2.0, 2.0));

@@ -141,6 +141,8 @@ pub(super) fn display(
                 ui.checkbox(&mut view.show_loads, "loads");
                 ui.checkbox(&mut view.show_grid, "grid");
                 ui.checkbox(&mut view.show_crosses, "directions");
+                ui.checkbox(&mut view.zebra, "zebra")
+                    .on_hover_text("reflection lines: stripes break at kinks between faces");
             });
             ui.horizontal_wrapped(|ui| {
                 ui.label("Faces:");
@@ -202,26 +204,31 @@ pub(super) fn display(
 }
 
 pub(super) fn metrics(ui: &mut egui::Ui, s: &Snapshot) {
-    egui::CollapsingHeader::new("Metrics").default_open(true).show(ui, |ui| {
-        if s.metrics.0.is_empty() {
-            ui.label("(after the first step)");
-        }
-        egui::Grid::new("metrics").striped(true).num_columns(3).show(ui, |ui| {
-            for m in &s.metrics.0 {
-                ui.label(&m.label);
-                ui.monospace(format!("{:.4}", m.value));
-                ui.label(&m.unit);
-                ui.end_row();
+    egui::CollapsingHeader::new("Metrics")
+        .default_open(true)
+        .show(ui, |ui| {
+            if s.metrics.0.is_empty() {
+                ui.label("(after the first step)");
+            }
+            egui::Grid::new("metrics")
+                .striped(true)
+                .num_columns(3)
+                .show(ui, |ui| {
+                    for m in &s.metrics.0 {
+                        ui.label(&m.label);
+                        ui.monospace(format!("{:.4}", m.value));
+                        ui.label(&m.unit);
+                        ui.end_row();
+                    }
+                });
+            let st = &s.stats;
+            if st.iterations > 0 {
+                ui.small(format!(
+                    "{} unknowns, {} rows · step {:.1} ms (factor {:.1}) · ε {:.1e}",
+                    st.variables, st.rows, st.last.step_ms, st.last.factor_ms, st.epsilon
+                ));
             }
         });
-        let st = &s.stats;
-        if st.iterations > 0 {
-            ui.small(format!(
-                "{} unknowns, {} rows · step {:.1} ms (factor {:.1}, CG iterations {}) · ε {:.1e}",
-                st.variables, st.rows, st.last.step_ms, st.last.factor_ms, st.cg_iterations, st.epsilon
-            ));
-        }
-    });
 }
 
 pub(super) fn convergence(ui: &mut egui::Ui, s: &Snapshot) {

@@ -1,0 +1,28 @@
+//! Form-finding targets on the guided-projection solver (thesis ch. 5–6), each an energy
+//! minimized by iteratively reweighted least squares:
+//! - [`AbsoluteCurvature`]: total absolute curvature 𝒞 = ∫|κ₁| + |κ₂| (§6.5), visually smooth
+//!   skins, on the shape-operator unknowns shared with the alignment plugin
+//!   (`nervi_geometry::shape_operator`);
+//! - [`smoothness`]: the measures that judge it — the mesh energy 𝓔 (§6.4) and the good-saddle
+//!   check (§6.3).
+
+pub mod absolute_curvature;
+pub mod smoothness;
+
+pub use absolute_curvature::AbsoluteCurvature;
+
+use bevy_app::{App, Plugin};
+use nervi_core::solver::NerviAppExt;
+
+/// Registers the targets (and the shape-operator term they require).
+pub struct NerviTargetsPlugin;
+
+impl Plugin for NerviTargetsPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_constraint::<nervi_geometry::ShapeOperator>()
+            .add_energy::<AbsoluteCurvature>();
+    }
+}
+
+#[cfg(test)]
+mod tests;
