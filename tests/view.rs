@@ -183,6 +183,82 @@ fn equilibrium_view_shows_force_colouring() {
     );
 }
 
+/// Dark and bright stripe pixels of the zebra view (grey, below 110 or above 200) and the
+/// number of switches between stripes along the viewport's rows: many where the reflection
+/// lines break up, few where they run on. Runs under 6 pixels (the members drawn over the
+/// faces, anti-aliasing) are not stripes.
+fn zebra_stripes(pixels: &[[u8; 3]]) -> (f64, f64, usize) {
+    let class = |p: [u8; 3]| {
+        let (lo, hi) = (p.iter().min().unwrap(), p.iter().max().unwrap());
+        if hi - lo > 12 {
+            None
+        } else if *hi < 110 {
+            Some(false)
+        } else if *lo > 200 {
+            Some(true)
+        } else {
+            None
+        }
+    };
+    let vp = viewport(pixels);
+    let dark = share(&vp, |p| {
+        class([p[0] as u8, p[1] as u8, p[2] as u8]) == Some(false)
+    });
+    let bright = share(&vp, |p| {
+        class([p[0] as u8, p[1] as u8, p[2] as u8]) == Some(true)
+    });
+    let mut switches = 0;
+    for row in vp.chunks(SIZE.0 - VIEWPORT_LEFT) {
+        let mut runs: Vec<(Option<bool>, usize)> = Vec::new();
+        for &p in row {
+            let c = class(p);
+            match runs.last_mut() {
+                Some((last, n)) if *last == c => *n += 1,
+                _ => runs.push((c, 1)),
+            }
+        }
+        let stripes: Vec<bool> = runs
+            .iter()
+            .filter_map(|&(c, n)| c.filter(|_| n >= 6))
+            .collect();
+        switches += stripes.windows(2).filter(|w| w[0] != w[1]).count();
+    }
+    (dark, bright, switches)
+}
+
+/// The zebra view of the bumpy saddle: reflection lines in black and white instead of the
+/// planarity colours, broken up into many short pieces on the bumps, and running on in far
+/// fewer after the total-absolute-curvature target has smoothed the skin.
+#[test]
+fn zebra_view_shows_the_skin_getting_smoother() {
+    let scene = asset("assets/scenes/smooth_saddle.toml");
+    let before = screenshot(
+        &scene,
+        &tmp("zebra_before.png"),
+        &["--zebra", "--frames", "12"],
+    );
+    let after = screenshot(
+        &scene,
+        &tmp("zebra_after.png"),
+        &["--zebra", "--play", "--frames", "60"],
+    );
+    let (dark, bright, rough) = zebra_stripes(&before);
+    let (_, _, smooth) = zebra_stripes(&after);
+    eprintln!("zebra: {dark:.3} dark, {bright:.3} bright; stripe breaks {rough} → {smooth}");
+    assert!(
+        dark > 0.05 && bright > 0.05,
+        "stripes: {dark:.3} dark, {bright:.3} bright"
+    );
+    assert!(
+        share(&viewport(&before), reddish) < 0.001,
+        "planarity colours under the zebra"
+    );
+    assert!(
+        smooth * 2 < rough,
+        "stripe breaks: {rough} on the bumpy skin, {smooth} after smoothing"
+    );
+}
+
 #[test]
 fn view_reports_bad_scene_in_one_line() {
     let out = Command::new(env!("CARGO_BIN_EXE_nervi"))
