@@ -453,12 +453,23 @@ impl GuidedProjection {
         let t = Instant::now();
         let ticks = input_ticks(world, e);
         let vars = Vars { x: &self.x, layout };
-        // Every term sees the new point (no short-circuit): each may reweight.
-        let reweighted = terms
+        // Every term sees the new point: each may reweight, and then only its rows change.
+        let reweighted: Vec<bool> = terms
             .iter()
-            .fold(false, |any, t| t.term.begin_step(&design, &vars) | any);
-        if reweighted || !self.rows_valid || edited || ticks != self.input_ticks || mask_changed {
+            .map(|t| t.term.begin_step(&design, &vars))
+            .collect();
+        if !self.rows_valid || edited || ticks != self.input_ticks || mask_changed {
             compute_rows(&mut self.rows, &terms, &design, &vars);
+        } else {
+            self.rows
+                .par_iter_mut()
+                .zip(terms.par_iter())
+                .zip(reweighted.par_iter())
+                .filter(|(_, again)| **again)
+                .for_each(|((rows, t), _)| {
+                    rows.clear();
+                    t.term.rows(&design, &vars, rows);
+                });
         }
         self.input_ticks = ticks;
         self.rows_valid = true;
