@@ -160,6 +160,31 @@ fn principal_remesh_of_a_bundled_roof_planarizes_through_its_scene() {
     assert!(s["closeness_max_mm"].as_f64().unwrap() < 150.0, "{s}");
 }
 
+/// The twisted elliptic dome at edge lengths 1.0–1.5 m: no part of the surface is lost. At
+/// 1.2 m a boundary gap's polygon folds in the tangent plane (its output chain crosses itself
+/// there); it is zipped in 3D instead of left as a 3 m slit (Hausdorff 5.0 % before). At 1.3 m
+/// the zipped strip still flips two faces (Hausdorff 2.0 %): a known gap, not asserted here.
+#[test]
+fn elliptic_dome_remeshes_without_slits() {
+    for edge in ["1.0", "1.1", "1.2", "1.4", "1.5"] {
+        let js = tmp(&format!("ellipse_{edge}.json"));
+        let out = nervi(&[
+            "remesh",
+            "assets/meshes/align_elliptic_dome.obj",
+            "--edge",
+            edge,
+            "--json",
+            js.to_str().unwrap(),
+        ]);
+        let v = json_of(&out, &js);
+        assert!(
+            v["hausdorff_relative"].as_f64().unwrap() <= 0.005,
+            "{edge}: {v}"
+        );
+        assert_eq!(v["flipped_faces"].as_u64(), Some(0), "{edge}: {v}");
+    }
+}
+
 #[test]
 fn bad_remesh_requests_are_one_line_errors() {
     for (args, needle) in [

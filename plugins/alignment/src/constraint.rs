@@ -117,7 +117,7 @@ impl Constraint for Alignment {
             );
         }
         // Triangle meshes only: the shape-operator term it requires checks that.
-        Ok(())
+        shape_operator::require_shape_operator(design)
     }
 
     fn initialize(&self, design: &DesignRef, layout: &Layout, x: &mut [f64]) {

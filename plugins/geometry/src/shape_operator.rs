@@ -134,6 +134,19 @@ pub fn vertex_absolute_curvature(mesh: &PolyMesh, p: &[DVec3]) -> Vec<f64> {
         .collect()
 }
 
+/// The check of every term that reads W: its definitions must be on the design too (a
+/// required component, but the playground can switch it off).
+pub fn require_shape_operator(design: &DesignRef) -> Result<(), String> {
+    match design.get::<ShapeOperator>() {
+        Some(s) if s.weight > 0.0 => Ok(()),
+        _ => Err(
+            "needs `shape_operator` (the definitions of its curvature unknowns W) on the \
+                  same design, at a weight above 0"
+                .into(),
+        ),
+    }
+}
+
 /// The vertices where W is defined by a whole ring of faces.
 pub fn shape_vertices(mesh: &PolyMesh) -> Vec<bool> {
     (0..mesh.n_vertices())

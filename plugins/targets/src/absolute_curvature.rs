@@ -225,6 +225,7 @@ impl Constraint for AbsoluteCurvature {
     }
 
     fn check(&self, design: &DesignRef, _layout: &Layout) -> Result<(), String> {
+        shape_operator::require_shape_operator(design)?;
         let mesh = design.mesh;
         if mesh.is_closed() {
             return Ok(());
@@ -244,14 +245,14 @@ impl Constraint for AbsoluteCurvature {
         if !self.tangent_planes || self.weight == 0.0 {
             return;
         }
-        // The ring next to the boundary: with the boundary held, it fixes the boundary's
-        // tangent planes (§6.5, fig. 6.12).
+        // The interior ring next to the boundary: with the boundary held, it fixes the
+        // boundary's tangent planes (§6.5, fig. 6.12).
         let mesh = design.mesh;
         let b = layout.positions();
         let mut next = vec![false; mesh.n_vertices()];
         for v in mesh.boundary_vertices() {
             for w in mesh.vertex_neighbors(v) {
-                next[w] = true;
+                next[w] = !mesh.is_boundary_vertex(w);
             }
         }
         for (v, _) in next.iter().enumerate().filter(|(_, n)| **n) {

@@ -341,3 +341,13 @@ fn prescribed_tangent_planes_hold_the_next_ring() {
         "𝒞 {first} → {last}"
     );
 }
+
+#[test]
+fn switched_off_shape_operator_is_refused() {
+    let data = band(1.0, |t| 2.0 - t, 24, 4);
+    let mut app = app();
+    let e = spawn(&mut app, data);
+    app.world_mut().get_mut::<ShapeOperator>(e).unwrap().weight = 0.0;
+    let err = step_design(app.world_mut(), e).unwrap_err().to_string();
+    assert!(err.contains("needs `shape_operator`"), "{err}");
+}
