@@ -117,9 +117,13 @@ impl AbsoluteCurvature {
         // 𝓔 = Σ ℓ‖Δn‖ ≈ 𝒞 and the W energy ≈ Σ|λ|/scale = 2𝒞/scale: rows of √(2ℓ/(scale(‖Δn‖ + ε)))
         // give both the same size, the share weighs them.
         let delta = normal_delta(design.length_scale);
-        let eps_e = self.epsilon * mesh_energy(mesh, design.initial)
-            / design.length_scale.max(f64::MIN_POSITIVE)
-            / mesh.n_edges().max(1) as f64;
+        let eps_e = if self.mesh_energy_share > 0.0 {
+            self.epsilon * mesh_energy(mesh, design.initial)
+                / design.length_scale.max(f64::MIN_POSITIVE)
+                / mesh.n_edges().max(1) as f64
+        } else {
+            0.0
+        };
         let edges = (0..mesh.n_edges())
             .map(
                 |e| match (self.mesh_energy_share > 0.0, mesh.edge_faces(e)) {
