@@ -61,6 +61,13 @@ fn curvature_history(app: &mut App, e: Entity, n: usize) -> Vec<f64> {
     history
 }
 
+/// No step raises 𝒞 by more than `relative` of it.
+fn assert_never_rises(history: &[f64], relative: f64) {
+    for w in history.windows(2) {
+        assert!(w[1] <= w[0] + relative * w[0], "𝒞 rose: {history:?}");
+    }
+}
+
 #[test]
 fn jacobians_match_finite_differences() {
     let mut data = triangulate_quads(&quad_grid(5, 5, 4.0, 4.0));
@@ -230,9 +237,7 @@ fn bulged_band_relaxes_to_the_cone() {
         first > 3.0 * minimum,
         "the bulge must start well above: {first}"
     );
-    for w in history.windows(2) {
-        assert!(w[1] <= w[0] + 1e-5 * w[0], "𝒞 rose: {history:?}");
-    }
+    assert_never_rises(&history, 1e-5);
     assert!(
         (last - minimum).abs() < 0.005 * minimum,
         "𝒞 {last} against the cone's {minimum}; history {history:?}"
@@ -270,9 +275,7 @@ fn bumpy_saddle_gets_smoother() {
     let e = spawn(&mut app, data.clone());
     let history = curvature_history(&mut app, e, 25);
     let (first, last) = (history[0], *history.last().unwrap());
-    for w in history.windows(2) {
-        assert!(w[1] <= w[0] + 1e-6 * w[0], "𝒞 rose: {history:?}");
-    }
+    assert_never_rises(&history, 1e-6);
     assert!(
         first > 2.0 * plain_c && last < plain_c,
         "𝒞 {first} → {last}, plain {plain_c}"
@@ -332,9 +335,7 @@ fn prescribed_tangent_planes_hold_the_next_ring() {
     for v in (0..mesh.n_vertices()).filter(|&v| next[v]) {
         assert!(p[v].distance(data.positions[v]) < 1e-12, "vertex {v} moved");
     }
-    for w in history.windows(2) {
-        assert!(w[1] <= w[0] + 1e-5 * w[0], "𝒞 rose: {history:?}");
-    }
+    assert_never_rises(&history, 1e-5);
     let (first, last) = (history[0], *history.last().unwrap());
     assert!(
         last < 0.97 * first && last > 1.05 * TAU * h,
