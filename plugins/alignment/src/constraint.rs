@@ -25,8 +25,8 @@ use nervi_core::solver::{Block, cols3};
 use nervi_equilibrium::{Equilibrium, FORCE_DENSITIES};
 use nervi_geometry::planarity::{FACE_NORMALS, declare_face_normals, init_face_normals};
 use nervi_geometry::shape_operator::{
-    self, SHAPE, SYM3, ShapeOperator, edge_frame, edge_normal_products, push_oriented_normal_rows,
-    read_shape, shape_operator_components, sym_matrix, tangent_eigen,
+    self, SHAPE, SYM3, ShapeOperator, edge_frame, push_oriented_normal_rows, read_shape,
+    shape_operators_eq45, sym_matrix, tangent_eigen,
 };
 
 const EIGENVALUES: &str = "alignment_eigenvalues";
@@ -125,12 +125,10 @@ impl Constraint for Alignment {
         let p = design.initial;
         init_face_normals(design, layout, x);
         // W itself is the shape-operator term's; its tangent eigenpairs are this term's.
-        let c = edge_normal_products(mesh, p);
-        let w_ops = shape_operator_components(mesh, p, &c);
         let block = |name: &str| layout.block(name).expect("declared in variables");
         let (lb, ab) = (block(EIGENVALUES), block(DIRECTIONS));
-        for (v, w) in w_ops.iter().enumerate() {
-            let (pairs, _) = tangent_eigen(&sym_matrix(w), mesh.vertex_normal(p, v));
+        for (v, w) in shape_operators_eq45(mesh, p).iter().enumerate() {
+            let (pairs, _) = tangent_eigen(w, mesh.vertex_normal(p, v));
             for (k, (value, a)) in pairs.into_iter().enumerate() {
                 x[lb.col(v, k)] = value;
                 x[ab.col(v, 3 * k)..ab.col(v, 3 * k) + 3].copy_from_slice(&a.to_array());

@@ -5,7 +5,8 @@
 //!
 //! One constraint, [`Alignment`], holds the auxiliary unknowns and equations of §4.4.1 (all of
 //! degree ≤ 2) beyond the shape operator, which is the required term
-//! `nervi_geometry::ShapeOperator` (shared with the absolute-curvature target); it works with `equilibrium` (the force densities and the nodal balance) and is
+//! `nervi_geometry::ShapeOperator` (shared with the absolute-curvature target); it works with
+//! `equilibrium` (the force densities and the nodal balance) and is
 //! usually paired with `closeness` and `fairness`. [`measure`] computes the misalignment from
 //! the geometry and the force densities alone, so that it reports what the shape is, not what
 //! the auxiliary unknowns claim.

@@ -16,7 +16,7 @@
 use bevy_ecs::prelude::*;
 use nervi_core::mesh::DVec3;
 use nervi_core::prelude::*;
-use nervi_core::solver::{Block, TopologyCache, parse_scene_table};
+use nervi_core::solver::{TopologyCache, parse_scene_table};
 use nervi_geometry::shape_operator::{
     self, SHAPE, SYM3, ShapeOperator, normal_delta, read_shape, shape_vertices, sym_matrix,
     tangent_eigen, total_absolute_curvature, unit_normal_jacobian,
@@ -62,6 +62,15 @@ pub struct AbsoluteCurvature {
     /// free); motion along the normal, which is what changes the shape, is not penalized.
     pub tangential_weight: f64,
     irls: TopologyCache<Irls>,
+    regularizers: TopologyCache<Regularizers>,
+}
+
+/// The IRLS regularizers of the initial shape, set when the layout is built (not every step):
+/// ε of the vertex rows in W's scaled units and ε of the edge rows (unit normals).
+#[derive(Debug, Clone, Copy)]
+struct Regularizers {
+    vertex: f64,
+    edge: f64,
 }
 
 impl Default for AbsoluteCurvature {
@@ -73,6 +82,7 @@ impl Default for AbsoluteCurvature {
             mesh_energy_share: 0.0,
             tangential_weight: 10.0,
             irls: TopologyCache::default(),
+            regularizers: TopologyCache::default(),
         }
     }
 }
@@ -87,18 +97,32 @@ struct Table {
 }
 
 impl AbsoluteCurvature {
-    /// ε in the scaled units of W: `epsilon` times the mean tangent |λ| of the initial shape.
-    fn absolute_epsilon(&self, design: &DesignRef, wb: &Block) -> f64 {
-        let mean = total_absolute_curvature(design.mesh, design.initial)
-            / design.mesh.n_vertices().max(1) as f64;
-        (self.epsilon * mean / wb.scale).max(1e-12)
+    /// `epsilon` times the initial shape's mean tangent |λ| (in the scaled units `w_scale` of
+    /// W) and mean ‖n_l − n_r‖ (the latter only when the mesh energy takes part).
+    fn regularizers_of(&self, design: &DesignRef, w_scale: f64) -> Regularizers {
+        let mesh = design.mesh;
+        let mean = total_absolute_curvature(mesh, design.initial) / mesh.n_vertices().max(1) as f64;
+        let edge = if self.mesh_energy_share > 0.0 {
+            self.epsilon * mesh_energy(mesh, design.initial)
+                / design.length_scale.max(f64::MIN_POSITIVE)
+                / mesh.n_edges().max(1) as f64
+        } else {
+            0.0
+        };
+        Regularizers {
+            vertex: (self.epsilon * mean / w_scale).max(1e-12),
+            edge: edge.max(1e-12),
+        }
     }
 
     /// The IRLS weights at the unknowns `x`.
     fn weights_at(&self, design: &DesignRef, x: &Vars) -> Irls {
         let mesh = design.mesh;
         let wb = x.block(SHAPE);
-        let eps = self.absolute_epsilon(design, wb);
+        let regularizers = self
+            .regularizers
+            .get(mesh, || self.regularizers_of(design, wb.scale));
+        let (eps, eps_e) = (regularizers.vertex, regularizers.edge);
         let interior = shape_vertices(mesh);
         let p = x.positions();
         let vertices = (0..mesh.n_vertices())
@@ -117,13 +141,6 @@ impl AbsoluteCurvature {
         // 𝓔 = Σ ℓ‖Δn‖ ≈ 𝒞 and the W energy ≈ Σ|λ|/scale = 2𝒞/scale: rows of √(2ℓ/(scale(‖Δn‖ + ε)))
         // give both the same size, the share weighs them.
         let delta = normal_delta(design.length_scale);
-        let eps_e = if self.mesh_energy_share > 0.0 {
-            self.epsilon * mesh_energy(mesh, design.initial)
-                / design.length_scale.max(f64::MIN_POSITIVE)
-                / mesh.n_edges().max(1) as f64
-        } else {
-            0.0
-        };
         let edges = (0..mesh.n_edges())
             .map(
                 |e| match (self.mesh_energy_share > 0.0, mesh.edge_faces(e)) {
@@ -133,8 +150,7 @@ impl AbsoluteCurvature {
                         let dn = (face_normal(x, mesh.face(l), delta)
                             - face_normal(x, mesh.face(r), delta))
                         .length();
-                        (2.0 * self.mesh_energy_share * len / (wb.scale * (dn + eps_e.max(1e-12))))
-                            .sqrt()
+                        (2.0 * self.mesh_energy_share * len / (wb.scale * (dn + eps_e))).sqrt()
                     }
                     _ => 0.0,
                 },
@@ -225,7 +241,10 @@ impl Constraint for AbsoluteCurvature {
     }
 
     fn variables(&self, design: &DesignRef, layout: &mut LayoutBuilder) {
-        shape_operator::declare(design, layout);
+        let w_scale = shape_operator::declare(design, layout);
+        // Every layout build has a new initial shape (the cache is keyed by topology only).
+        self.regularizers
+            .replace(design.mesh, self.regularizers_of(design, w_scale));
     }
 
     fn check(&self, design: &DesignRef, _layout: &Layout) -> Result<(), String> {

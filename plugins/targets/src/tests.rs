@@ -32,6 +32,12 @@ fn band(h: f64, r: impl Fn(f64) -> f64, around: usize, along: usize) -> MeshData
     d
 }
 
+/// The bundled `smooth_band`: r = 2 − t + 0.4 sin πt between the circles r = 2 m at z = 0 and
+/// r = 1 m at z = 1 m, 48 × 12 cells.
+fn bulged_band() -> MeshData {
+    band(1.0, |t| 2.0 - t + 0.4 * (PI * t).sin(), 48, 12)
+}
+
 /// Boundary fixed, the target at its default weight and a light fairness regularizer, as
 /// the bundled `smooth_*` scenes.
 fn spawn(app: &mut App, data: MeshData) -> Entity {
@@ -227,7 +233,7 @@ fn mesh_energy_orders_meshes_as_fig_6_6() {
 #[test]
 fn bulged_band_relaxes_to_the_cone() {
     let h = 1.0;
-    let data = band(h, |t| 2.0 - t + 0.4 * (PI * t).sin(), 48, 12);
+    let data = bulged_band();
     let mut app = app();
     let e = spawn(&mut app, data.clone());
     let history = curvature_history(&mut app, e, 40);
@@ -315,7 +321,7 @@ fn quad_meshes_are_refused_by_the_shape_operator() {
 #[test]
 fn prescribed_tangent_planes_hold_the_next_ring() {
     let h = 1.0;
-    let data = band(h, |t| 2.0 - t + 0.4 * (PI * t).sin(), 48, 12);
+    let data = bulged_band();
     let mut app = app();
     let e = spawn(&mut app, data.clone());
     app.world_mut()
