@@ -58,8 +58,13 @@ impl Factor {
         parallel: bool,
     ) -> Result<Self, String> {
         if ordering == Ordering::Auto {
-            let amd = Self::analyse(pattern, Ordering::Amd, parallel)?;
-            return match Self::analyse(pattern, Ordering::NestedDissection, parallel) {
+            // Side by side: METIS costs about as much as AMD's analysis, and mostly loses.
+            let (amd, nd) = rayon::join(
+                || Self::analyse(pattern, Ordering::Amd, parallel),
+                || Self::analyse(pattern, Ordering::NestedDissection, parallel),
+            );
+            let amd = amd?;
+            return match nd {
                 Ok(nd) if (nd.nnz() as f64) <= AUTO_ND_FILL * amd.nnz() as f64 => Ok(nd),
                 _ => Ok(amd),
             };

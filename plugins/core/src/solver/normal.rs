@@ -59,61 +59,17 @@ impl std::ops::Deref for NormalPattern {
 
 impl NormalPattern {
     /// Builds the pattern of `n` unknowns; every diagonal slot exists (for ε²I).
+    ///
+    /// Column by column (in parallel): every entry a in column j pairs with every entry b of
+    /// its row whose column i ≥ j; each column's list is then sorted by (i, pair). A single
+    /// sort of all pairs (millions where the shape operator's rows span a whole vertex ring)
+    /// took most of the symbolic analysis.
     pub fn new(n: usize, rows: &RowPattern) -> Self {
         let nnz = rows.cols.len();
         let mut entry_row = vec![0u32; nnz];
         for r in 0..rows.n_rows() {
             entry_row[rows.row(r)].fill(r as u32);
         }
-        // (col j, row i ≥ j, a, b) for every entry pair of every row, then sort by slot.
-        let mut keyed: Vec<(u64, [u32; 2])> = Vec::new();
-        for r in 0..rows.n_rows() {
-            let range = rows.row(r);
-            for a in range.clone() {
-                for b in a..range.end {
-                    let (ca, cb) = (rows.cols[a], rows.cols[b]);
-                    let (i, j) = if ca >= cb { (ca, cb) } else { (cb, ca) };
-                    let key = ((j as u64) << 32) | i as u64;
-                    keyed.push((key, [a as u32, b as u32]));
-                    if a != b && ca == cb {
-                        // Both orders of a repeated column land on the diagonal.
-                        keyed.push((key, [b as u32, a as u32]));
-                    }
-                }
-            }
-        }
-        for j in 0..n as u64 {
-            keyed.push(((j << 32) | j, [u32::MAX, u32::MAX]));
-        }
-        // By slot and then by the pair: the order of the products summed into a slot is fixed,
-        // so the matrix (and the solve) is the same bit for bit on every run.
-        keyed.par_sort_unstable();
-
-        let mut col_ptr = vec![0usize; n + 1];
-        let mut row_idx = Vec::new();
-        let mut pairs = Vec::with_capacity(keyed.len());
-        let mut pair_ptr = vec![0u32];
-        let mut last = u64::MAX;
-        for &(key, pair) in &keyed {
-            if key != last {
-                if last != u64::MAX {
-                    pair_ptr.push(pairs.len() as u32);
-                }
-                last = key;
-                let (j, i) = ((key >> 32) as usize, (key & 0xffff_ffff) as usize);
-                row_idx.push(i);
-                col_ptr[j + 1] += 1;
-            }
-            if pair[0] != u32::MAX {
-                pairs.push(pair);
-            }
-        }
-        pair_ptr.push(pairs.len() as u32);
-        for j in 0..n {
-            col_ptr[j + 1] += col_ptr[j];
-        }
-        let diag_slot = (0..n).map(|j| col_ptr[j]).collect(); // i = j sorts first
-
         let mut col_entry_ptr = vec![0u32; n + 1];
         for &c in &rows.cols {
             col_entry_ptr[c as usize + 1] += 1;
@@ -127,6 +83,52 @@ impl NormalPattern {
             col_entries[fill[c as usize] as usize] = a as u32;
             fill[c as usize] += 1;
         }
+
+        // Per column j: (row i, pair) with the diagonal's marker first. Sorted by the pair
+        // too, so the order of the products summed into a slot is fixed and the matrix (and
+        // the solve) is the same bit for bit on every run.
+        let columns: Vec<Vec<(u32, [u32; 2])>> = (0..n)
+            .into_par_iter()
+            .map(|j| {
+                let mut list = vec![(j as u32, [u32::MAX, u32::MAX])];
+                let entries = col_entry_ptr[j] as usize..col_entry_ptr[j + 1] as usize;
+                for &a in &col_entries[entries] {
+                    let row = rows.row(entry_row[a as usize] as usize);
+                    for b in row {
+                        // Both orders of a repeated column land on the diagonal.
+                        if rows.cols[b] as usize >= j {
+                            list.push((rows.cols[b], [a, b as u32]));
+                        }
+                    }
+                }
+                list.sort_unstable();
+                list
+            })
+            .collect();
+
+        let mut col_ptr = vec![0usize; n + 1];
+        let mut row_idx = Vec::new();
+        let total: usize = columns.iter().map(Vec::len).sum();
+        let mut pairs = Vec::with_capacity(total);
+        let mut pair_ptr = vec![0u32];
+        for (j, list) in columns.iter().enumerate() {
+            let mut last = u32::MAX;
+            for &(i, pair) in list {
+                if i != last {
+                    if last != u32::MAX {
+                        pair_ptr.push(pairs.len() as u32);
+                    }
+                    last = i;
+                    row_idx.push(i as usize);
+                }
+                if pair[0] != u32::MAX {
+                    pairs.push(pair);
+                }
+            }
+            pair_ptr.push(pairs.len() as u32);
+            col_ptr[j + 1] = row_idx.len();
+        }
+        let diag_slot = (0..n).map(|j| col_ptr[j]).collect(); // i = j sorts first
 
         let slots = row_idx.len();
         let jobs = rayon::current_num_threads() * 8;
