@@ -74,6 +74,17 @@ pub struct Reference(pub crate::mesh::MeshData);
 #[derive(Component, Debug, Clone, PartialEq, Default)]
 pub struct NodeAxes(pub Vec<DVec3>);
 
+impl crate::solver::BlockValues for NodeAxes {
+    fn from_block(values: &[f64], _dim: usize) -> Self {
+        Self(
+            values
+                .chunks_exact(3)
+                .map(|a| DVec3::from_slice(a).normalize_or_zero())
+                .collect(),
+        )
+    }
+}
+
 /// Target positions of dragged or pinned vertices.
 #[derive(Component, Debug, Clone, PartialEq, Default)]
 pub struct Handles(pub Vec<(usize, DVec3)>);
