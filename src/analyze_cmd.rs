@@ -128,7 +128,7 @@ pub fn run(args: AnalyzeArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn load(path: &Path) -> Result<Scene, String> {
+pub(crate) fn load(path: &Path) -> Result<Scene, String> {
     match path.extension().and_then(|e| e.to_str()) {
         Some("toml") => Scene::load(path).map_err(|e| e.to_string()),
         Some("obj") => {

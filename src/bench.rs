@@ -419,3 +419,76 @@ pub fn run_analysis(grid: usize, size: bool, mut line: impl FnMut(Value)) -> Res
     }));
     Ok(())
 }
+
+/// `nervi bench export`: the built gridshell of an N × N quad dome (N = 100: 10,000 faces,
+/// 20,200 members) written as GLB. The member forces come from the frame analysis (timed on
+/// its own); `export_ms` is node axes + build + glTF + writing the file.
+pub fn run_export(grid: usize, mut line: impl FnMut(Value)) -> Result<(), String> {
+    use nervi_analysis::FrameAnalysis;
+    use nervi_build::{BuildSettings, NodeAxisSettings, build, optimize_node_axes};
+    use nervi_core::mesh::primitives::{dome_height, lift, quad_grid};
+    use nervi_core::schema::{Loads, Support, Supports};
+    use std::time::Instant;
+    let span = 1.5 * grid as f64;
+    let mut data = quad_grid(grid, grid, span, span);
+    lift(&mut data, dome_height(span, span, 0.2 * span));
+    let supports = Supports::boundary(&data.mesh, Support::Fixed);
+    let loads = Loads {
+        area_kn_per_m2: 1.5,
+        ..Default::default()
+    };
+    let t = Instant::now();
+    let r = nervi_analysis::run(
+        &data.mesh,
+        &data.positions,
+        Some(&supports),
+        Some(&loads),
+        None,
+        &FrameAnalysis::default(),
+    )?;
+    let forces: Vec<f64> = r.solution.members.iter().map(|m| m.n).collect();
+    let forces_ms = t.elapsed().as_secs_f64() * 1e3;
+    let ms = |t: Instant| t.elapsed().as_secs_f64() * 1e3;
+    let t0 = Instant::now();
+    let axes = optimize_node_axes(&data, NodeAxisSettings::default(), 30)?;
+    let axes_ms = ms(t0);
+    let t = Instant::now();
+    let g = build(
+        &data.mesh,
+        &data.positions,
+        &axes.axes,
+        Some(&forces),
+        Some(&supports),
+        &BuildSettings::default(),
+    )?;
+    let build_ms = ms(t);
+    let t = Instant::now();
+    let info = nervi_gltf::ExportInfo {
+        name: "bench".into(),
+        extras: json!({}),
+    };
+    let bytes = nervi_gltf::glb(&g, &info)?;
+    let gltf_ms = ms(t);
+    let t = Instant::now();
+    let path = std::env::temp_dir().join(format!("nervi-bench-export-{}.glb", std::process::id()));
+    std::fs::write(&path, &bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+    let write_ms = ms(t);
+    let _ = std::fs::remove_file(&path);
+    line(json!({
+        "grid": grid,
+        "faces": data.mesh.n_faces(),
+        "members": g.members.len(),
+        "glb_bytes": bytes.len(),
+        "forces_ms": forces_ms,
+        "node_axes_ms": axes_ms,
+        "node_axis_steps": axes.iterations,
+        "torsion_before_max_deg": axes.torsion_before_max_deg,
+        "torsion_max_deg": axes.torsion_max_deg,
+        "build_ms": build_ms,
+        "gltf_ms": gltf_ms,
+        "write_ms": write_ms,
+        "export_ms": ms(t0),
+        "steel_mass_t": g.steel_mass_kg / 1000.0,
+    }));
+    Ok(())
+}

@@ -4,6 +4,7 @@
 
 pub mod analyze_cmd;
 pub mod bench;
+pub mod export_cmd;
 pub mod pipeline_cmd;
 pub mod pipeline_plot;
 pub mod remesh_cmd;
@@ -27,6 +28,8 @@ impl PluginGroup for NerviPlugins {
             .add(nervi_targets::NerviTargetsPlugin)
             // Acts only on designs with a `FrameAnalysis`.
             .add(nervi_analysis::FrameAnalysisPlugin)
+            // `node_axes` and the built gridshell of designs with `BuildSettings`.
+            .add(nervi_build::NerviBuildPlugin)
             .add(nervi_remesh::RemeshPlugin)
             // The `stress` and `alignment` guides read equilibrium's and alignment's data.
             .add(remesh_guides::NerviRemeshGuides)

@@ -96,6 +96,9 @@ enum Command {
     /// Frame analysis of the gridshell: displacements, member forces, utilization (S235),
     /// axial work ratio, steel mass; optionally sized.
     Analyze(nervi::analyze_cmd::AnalyzeArgs),
+    /// The built gridshell (torsion-free node axes, sized steel members, glass, nodes,
+    /// plinths) as a glTF 2.0 binary, with its take-off.
+    Export(nervi::export_cmd::ExportArgs),
     /// The thesis workflows end to end.
     Pipeline {
         #[command(subcommand)]
@@ -162,6 +165,11 @@ enum Bench {
         /// Also run the fully stressed sizing.
         #[arg(long)]
         size: bool,
+    },
+    /// Built gridshell and GLB export of an N × N quad dome (N = 100: 10,000 faces).
+    Export {
+        #[arg(long, default_value_t = 100)]
+        grid: usize,
     },
     /// Quad remeshing of the analytic 12 m × 8 m roof on N × 2N/3 cells (N = 122: 19,764 triangles).
     Remesh {
@@ -285,11 +293,20 @@ fn run(cli: Cli) -> Result<(), String> {
             nervi::bench::run_analysis(grid, size, |v| println!("{v}"))
         }
         Command::Bench {
+            what: Bench::Export { grid },
+        } => {
+            if grid == 0 {
+                return Err("--grid must be positive".into());
+            }
+            nervi::bench::run_export(grid, |v| println!("{v}"))
+        }
+        Command::Bench {
             what: Bench::Remesh { grid, edge },
         } => {
             println!("{}", nervi::remesh_cmd::bench(grid, edge)?);
             Ok(())
         }
+        Command::Export(args) => nervi::export_cmd::run(args),
         #[cfg(feature = "viewer")]
         Command::View(args) => view_cmd::run(args),
         Command::Constraints { json } => {

@@ -4,6 +4,8 @@
 
 #![cfg(feature = "viewer")]
 
+mod common;
+use common::decode_png;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -52,42 +54,11 @@ fn screenshot(scene: &str, png: &Path, extra: &[&str]) -> Vec<[u8; 3]> {
     decode(png)
 }
 
-/// PNG → RGB pixels via ImageMagick's binary PPM.
+/// The screenshot's pixels, checked to be the size asked for.
 fn decode(png: &Path) -> Vec<[u8; 3]> {
-    let out = Command::new("convert")
-        .arg(png)
-        .args(["-depth", "8", "ppm:-"])
-        .output()
-        .expect("convert is missing: install imagemagick (see .ci/run)");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let data = out.stdout;
-    // Header: "P6\n<w> <h>\n255\n".
-    let mut fields = Vec::new();
-    let mut i = 0;
-    while fields.len() < 4 {
-        while data[i].is_ascii_whitespace() {
-            i += 1;
-        }
-        let start = i;
-        while !data[i].is_ascii_whitespace() {
-            i += 1;
-        }
-        fields.push(String::from_utf8_lossy(&data[start..i]).into_owned());
-    }
-    let (w, h): (usize, usize) = (fields[1].parse().unwrap(), fields[2].parse().unwrap());
-    assert_eq!(
-        (fields[0].as_str(), w, h),
-        ("P6", SIZE.0, SIZE.1),
-        "screenshot size"
-    );
-    data[i + 1..]
-        .chunks_exact(3)
-        .map(|c| [c[0], c[1], c[2]])
-        .collect()
+    let (w, h, px) = decode_png(png);
+    assert_eq!((w, h), SIZE, "screenshot size");
+    px
 }
 
 /// Pixels of the 3D viewport (right of the panel).

@@ -67,3 +67,38 @@ pub fn check_bundled(files: Vec<(&str, String)>) {
         );
     }
 }
+
+/// PNG → (width, height, RGB pixels) via ImageMagick's binary PPM.
+pub fn decode_png(png: &Path) -> (usize, usize, Vec<[u8; 3]>) {
+    let out = Command::new("convert")
+        .arg(png)
+        .args(["-depth", "8", "ppm:-"])
+        .output()
+        .expect("convert is missing: install imagemagick (see .ci/run)");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let data = out.stdout;
+    // Header: "P6\n<w> <h>\n255\n".
+    let mut fields = Vec::new();
+    let mut i = 0;
+    while fields.len() < 4 {
+        while data[i].is_ascii_whitespace() {
+            i += 1;
+        }
+        let start = i;
+        while !data[i].is_ascii_whitespace() {
+            i += 1;
+        }
+        fields.push(String::from_utf8_lossy(&data[start..i]).into_owned());
+    }
+    assert_eq!(fields[0], "P6");
+    let (w, h): (usize, usize) = (fields[1].parse().unwrap(), fields[2].parse().unwrap());
+    let px = data[i + 1..]
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect();
+    (w, h, px)
+}

@@ -447,25 +447,25 @@ mod tests {
         let gs = build(&g.mesh, &p, &axes, None, Some(&sup), &s).unwrap();
         assert_eq!(gs.members.len(), 24);
         assert!(gs.members.iter().all(|m| m.governs == Governs::Minimum));
-        // Steel: 24 bars of 80 × 40 mm × 2 m plus 16 caps (r = 60 mm, h = 88 mm).
-        let bars = 24.0 * 0.08 * 0.04 * 2.0;
-        let caps = 16.0 * std::f64::consts::PI * 0.06f64.powi(2) * 0.088;
+        // Steel: 24 bars of 60 × 30 mm × 2 m plus 16 caps (r = 45 mm, h = 66 mm).
+        let bars = 24.0 * 0.06 * 0.03 * 2.0;
+        let caps = 16.0 * std::f64::consts::PI * 0.045f64.powi(2) * 0.066;
         assert!((gs.steel_mass_kg - 7850.0 * (bars + caps)).abs() < 1e-6);
-        // Glass: 9 panels of (2 − 2·(0.02 + 0.015))² m².
-        let side: f64 = 2.0 - 2.0 * 0.035;
+        // Glass: 9 panels of (2 − 2·(0.015 + 0.015))² m².
+        let side: f64 = 2.0 - 2.0 * 0.03;
         assert_eq!(gs.panel_faces.len(), 9);
         assert!(
             (gs.glass_area_m2 - 9.0 * side * side).abs() < 1e-9,
             "{}",
             gs.glass_area_m2
         );
-        // Panels lie on top of the members: z from 0.04 to 0.064.
+        // Panels lie on top of the members: z from 0.03 to 0.054.
         let zs: Vec<f32> = gs.panel_mesh.positions.iter().map(|q| q[2]).collect();
         let (lo, hi) = zs
             .iter()
             .fold((f32::MAX, f32::MIN), |(a, b), &z| (a.min(z), b.max(z)));
         assert!(
-            (lo - 0.04).abs() < 1e-6 && (hi - 0.064).abs() < 1e-6,
+            (lo - 0.03).abs() < 1e-6 && (hi - 0.054).abs() < 1e-6,
             "{lo} {hi}"
         );
         assert_eq!(gs.supports, 4);

@@ -37,7 +37,7 @@ impl Default for SizingRules {
         Self {
             material: Material::STEEL_S235,
             aspect: 2.0,
-            min_width_m: 0.04,
+            min_width_m: 0.03,
             width_step_m: 0.005,
             buckling_margin: 1.5,
         }
@@ -119,11 +119,11 @@ mod tests {
     #[test]
     fn sections_are_fully_stressed_or_buckling_checked_by_hand() {
         let r = SizingRules::default();
-        // No force: the minimum 80 × 40 mm.
+        // No force: the minimum 60 × 30 mm.
         let s = r.size(0.0, 2.0);
         assert_eq!(
             (s.height, s.width, s.governs),
-            (0.08, 0.04, Governs::Minimum)
+            (0.06, 0.03, Governs::Minimum)
         );
         // 1,000 kN tension: A = 1000/235e3 = 4.255e-3 m² = 2b² → b = 46.1 mm → 50 mm stock.
         let s = r.size(1000.0, 2.0);
