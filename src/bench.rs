@@ -372,16 +372,7 @@ pub fn run_curvature(
 /// optionally its fully stressed sizing. One JSON line with the timings (ms) and sizes.
 pub fn run_analysis(grid: usize, size: bool, mut line: impl FnMut(Value)) -> Result<(), String> {
     use nervi_analysis::{FrameAnalysis, FrameSettings, Sizing};
-    use nervi_core::mesh::primitives::{dome_height, lift, quad_grid};
-    use nervi_core::schema::{Loads, Support, Supports};
-    let span = 0.5 * grid as f64;
-    let mut data = quad_grid(grid, grid, span, span);
-    lift(&mut data, dome_height(span, span, 0.2 * span));
-    let supports = Supports::boundary(&data.mesh, Support::Fixed);
-    let loads = Loads {
-        area_kn_per_m2: 1.5,
-        ..Default::default()
-    };
+    let (data, supports, loads) = loaded_quad_dome(grid, 0.5);
     let settings = FrameAnalysis {
         frame: FrameSettings::default(),
         sizing: size.then(Sizing::default),
@@ -420,16 +411,18 @@ pub fn run_analysis(grid: usize, size: bool, mut line: impl FnMut(Value)) -> Res
     Ok(())
 }
 
-/// `nervi bench export`: the built gridshell of an N × N quad dome (N = 100: 10,000 faces,
-/// 20,200 members) written as GLB. The member forces come from the frame analysis (timed on
-/// its own); `export_ms` is node axes + build + glTF + writing the file.
-pub fn run_export(grid: usize, mut line: impl FnMut(Value)) -> Result<(), String> {
-    use nervi_analysis::FrameAnalysis;
-    use nervi_build::{BuildSettings, NodeAxisSettings, build, optimize_node_axes};
+/// An N × N quad dome of `edge` m cells (rise a fifth of the span), boundary fixed, 1.5 kN/m².
+fn loaded_quad_dome(
+    grid: usize,
+    edge: f64,
+) -> (
+    nervi_core::mesh::MeshData,
+    nervi_core::schema::Supports,
+    nervi_core::schema::Loads,
+) {
     use nervi_core::mesh::primitives::{dome_height, lift, quad_grid};
     use nervi_core::schema::{Loads, Support, Supports};
-    use std::time::Instant;
-    let span = 1.5 * grid as f64;
+    let span = edge * grid as f64;
     let mut data = quad_grid(grid, grid, span, span);
     lift(&mut data, dome_height(span, span, 0.2 * span));
     let supports = Supports::boundary(&data.mesh, Support::Fixed);
@@ -437,6 +430,17 @@ pub fn run_export(grid: usize, mut line: impl FnMut(Value)) -> Result<(), String
         area_kn_per_m2: 1.5,
         ..Default::default()
     };
+    (data, supports, loads)
+}
+
+/// `nervi bench export`: the built gridshell of an N × N quad dome (N = 100: 10,000 faces,
+/// 20,200 members) written as GLB. The member forces come from the frame analysis (timed on
+/// its own); `export_ms` is node axes + build + glTF + writing the file.
+pub fn run_export(grid: usize, mut line: impl FnMut(Value)) -> Result<(), String> {
+    use nervi_analysis::FrameAnalysis;
+    use nervi_build::{BuildSettings, NodeAxisSettings, build, optimize_node_axes};
+    use std::time::Instant;
+    let (data, supports, loads) = loaded_quad_dome(grid, 1.5);
     let t = Instant::now();
     let r = nervi_analysis::run(
         &data.mesh,

@@ -95,9 +95,14 @@ impl NormalPattern {
                 for &a in &col_entries[entries] {
                     let row = rows.row(entry_row[a as usize] as usize);
                     for b in row {
-                        // Both orders of a repeated column land on the diagonal.
-                        if rows.cols[b] as usize >= j {
-                            list.push((rows.cols[b], [a, b as u32]));
+                        let c = rows.cols[b] as usize;
+                        // Both orders of a repeated column land on the diagonal; other pairs
+                        // in entry order, so that each slot sums its products in the same order
+                        // as the single global sort did (bit-identical steps).
+                        if c == j {
+                            list.push((c as u32, [a, b as u32]));
+                        } else if c > j {
+                            list.push((c as u32, [a.min(b as u32), a.max(b as u32)]));
                         }
                     }
                 }
