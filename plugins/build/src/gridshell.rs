@@ -8,7 +8,7 @@ use nervi_core::mesh::{DVec3, PolyMesh};
 use nervi_core::schema::Supports;
 use serde::{Deserialize, Serialize};
 
-/// Build settings (the `[build]` scene table); on a design, they ask for its [`Gridshell`].
+/// Build settings (`nervi export --gap/--glass`); on a design, they ask for its [`Gridshell`].
 #[derive(bevy_ecs::component::Component, Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BuildSettings {
@@ -53,11 +53,11 @@ impl BuildSettings {
             ("plinth_depth_m", self.plinth_depth_m),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("[build] {name} must be ≥ 0, got {v}"));
+                return Err(format!("build settings: {name} must be ≥ 0, got {v}"));
             }
         }
         if self.glass_thickness_m == 0.0 {
-            return Err("[build] glass_thickness_m must be > 0".into());
+            return Err("build settings: glass_thickness_m must be > 0".into());
         }
         Ok(())
     }
