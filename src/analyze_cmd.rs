@@ -155,6 +155,17 @@ pub fn analyse_scene(
     solve: bool,
     iterations: Option<usize>,
 ) -> Result<FrameResults, String> {
+    let (mut app, e) = spawn_solved(scene, solve, iterations)?;
+    analyse_design(&mut app, e, settings)
+}
+
+/// A headless app with the scene's design, solved first (its constraints, up to `iterations`
+/// or the scene's steps) when asked.
+pub fn spawn_solved(
+    scene: &Scene,
+    solve: bool,
+    iterations: Option<usize>,
+) -> Result<(bevy_app::App, bevy_ecs::entity::Entity), String> {
     let mut app = crate::headless_app();
     let world = app.world_mut();
     let e = scene.spawn(world);
@@ -166,7 +177,7 @@ pub fn analyse_scene(
         nervi_core::solver::solve(world, e, n, |_, _| {})
             .map_err(|e| format!("solver failed: {e}"))?;
     }
-    analyse_design(&mut app, e, settings)
+    Ok((app, e))
 }
 
 /// Runs the analysis plugin on design `e` of `app` once and returns its results.

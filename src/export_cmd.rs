@@ -3,7 +3,7 @@
 //! from equilibrium's axial forces where the scene has equilibrium, else from the frame
 //! analysis under the scene's loads.
 
-use crate::analyze_cmd::{analyse_design, load};
+use crate::analyze_cmd::{analyse_design, load, spawn_solved};
 use nervi_analysis::FrameAnalysis;
 use nervi_build::{AxesReport, BuildSettings, Gridshell, NodeAxisSettings, optimize_node_axes};
 use nervi_core::prelude::*;
@@ -93,16 +93,7 @@ pub fn export(
     axis_iterations: usize,
 ) -> Result<Export, String> {
     let t0 = Instant::now();
-    let mut app = crate::headless_app();
-    let e = scene.spawn(app.world_mut());
-    if solve {
-        if scene.constraints.is_empty() {
-            return Err(format!("{}: --solve needs constraints", scene.name));
-        }
-        let n = iterations.unwrap_or(scene.settings.max_iterations);
-        nervi_core::solver::solve(app.world_mut(), e, n, |_, _| {})
-            .map_err(|e| format!("solver failed: {e}"))?;
-    }
+    let (mut app, e) = spawn_solved(scene, solve, iterations)?;
     let solve_s = t0.elapsed().as_secs_f64();
     let t = Instant::now();
     let (forces, forces_from) = if scene.has_equilibrium() {
@@ -118,25 +109,24 @@ pub fn export(
     };
     let forces_s = t.elapsed().as_secs_f64();
     let world = app.world();
-    let mesh = world.get::<PolyMesh>(e).expect("design mesh").clone();
-    let p = world
-        .get::<Positions>(e)
-        .expect("design positions")
-        .0
-        .clone();
+    let data = nervi_core::mesh::MeshData {
+        mesh: world.get::<PolyMesh>(e).expect("design mesh").clone(),
+        positions: world
+            .get::<Positions>(e)
+            .expect("design positions")
+            .0
+            .clone(),
+    };
+    let (mesh, p) = (&data.mesh, &data.positions);
     let supports = world.get::<Supports>(e).cloned();
 
     let t = Instant::now();
-    let data = nervi_core::mesh::MeshData {
-        mesh: mesh.clone(),
-        positions: p.clone(),
-    };
     let axes = optimize_node_axes(&data, NodeAxisSettings::default(), axis_iterations)?;
     let axes_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let g = nervi_build::build(
-        &mesh,
-        &p,
+        mesh,
+        p,
         &axes.axes,
         Some(&forces),
         supports.as_ref(),

@@ -95,9 +95,7 @@ pub fn frame_model(
                 mesh.n_vertices()
             ));
         }
-        None => (0..mesh.n_vertices())
-            .map(|v| mesh.vertex_normal(p, v))
-            .collect(),
+        None => mesh.vertex_normals(p),
     };
     let mut members: Vec<Member> = mesh
         .edges()

@@ -1,7 +1,8 @@
 //! Torsion-free node axes (thesis §2.1.3): a unit axis aᵢ per vertex such that the two end
 //! axes of every edge are coplanar with it, (vⱼ − vᵢ)·(aᵢ × aⱼ) = 0. Then a member's symmetry
 //! plane can contain both its end axes, and the nodes need no twisted connections. Vertex
-//! normals are not torsion free on a general quad mesh; this term finds a field near them. It holds the positions: it orients the members of a finished mesh, it does not move it.
+//! normals are not torsion free on a general quad mesh; this term finds a field near them. It
+//! holds the positions: it orients the members of a finished mesh, it does not move it.
 
 use bevy_ecs::prelude::*;
 use nervi_core::mesh::{DVec3, PolyMesh};
@@ -70,7 +71,7 @@ impl TorsionFreeAxes {
     fn reference_of(design: &DesignRef) -> Reference {
         let (mesh, p) = (design.mesh, design.initial);
         Reference {
-            normals: vertex_normals(mesh, p),
+            normals: mesh.vertex_normals(p),
             inv_lengths: mesh
                 .edges()
                 .map(|[i, j]| 1.0 / (p[j] - p[i]).length().max(f64::MIN_POSITIVE))
@@ -82,13 +83,6 @@ impl TorsionFreeAxes {
         self.reference
             .get(design.mesh, || Self::reference_of(design))
     }
-}
-
-/// Unit vertex normals (the starting field and the one to stay close to).
-pub fn vertex_normals(mesh: &PolyMesh, p: &[DVec3]) -> Vec<DVec3> {
-    (0..mesh.n_vertices())
-        .map(|v| mesh.vertex_normal(p, v))
-        .collect()
 }
 
 /// Torsion of every edge in degrees: the angle between its end axes seen along the edge (both

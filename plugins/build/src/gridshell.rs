@@ -104,8 +104,6 @@ pub struct Gridshell {
     pub steel_mass_kg: f64,
     pub glass_area_m2: f64,
     pub glass_mass_kg: f64,
-    /// Whether member forces were given (else every member is the minimum section).
-    pub sized_from_forces: bool,
 }
 
 impl Gridshell {
@@ -358,7 +356,6 @@ pub fn build(
         steel_mass_kg: density * (member_volume + cap_volume),
         glass_area_m2: glass_area,
         glass_mass_kg: s.glass_density * s.glass_thickness_m * glass_area,
-        sized_from_forces: forces.is_some(),
     })
 }
 

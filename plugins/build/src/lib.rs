@@ -70,7 +70,7 @@ fn build_gridshells(mut commands: Commands, designs: Query<Inputs, InputChanged>
         let axes = match axes.filter(|a| a.0.len() == mesh.n_vertices()) {
             Some(a) => &a.0,
             None => {
-                normals = axes::vertex_normals(mesh, &pos.0);
+                normals = mesh.vertex_normals(&pos.0);
                 &normals
             }
         };
@@ -108,7 +108,7 @@ pub fn optimize_node_axes(
     settings: NodeAxisSettings,
     iterations: usize,
 ) -> Result<AxesReport, String> {
-    let normals = axes::vertex_normals(&data.mesh, &data.positions);
+    let normals = data.mesh.vertex_normals(&data.positions);
     if let Some(v) = normals.iter().position(|n| *n == DVec3::ZERO) {
         return Err(format!(
             "vertex {v} has no normal (no faces or degenerate ones)"
@@ -129,7 +129,14 @@ pub fn optimize_node_axes(
         .ok_or("node axes: the solver wrote no axes")?
         .0
         .clone();
-    let (max, mean) = torsion_stats(&data.mesh, &data.positions, &axes);
+    // The term's own metrics at the final axes (positions are held).
+    let metrics = world.get::<Metrics>(e).ok_or("node axes: no metrics")?;
+    let metric = |key: &str| {
+        metrics
+            .get(key)
+            .ok_or_else(|| format!("node axes: no metric {key}"))
+    };
+    let (max, mean) = (metric("torsion_max_deg")?, metric("torsion_mean_deg")?);
     let max_tilt_deg = axes
         .iter()
         .zip(&normals)

@@ -19,13 +19,6 @@ impl PartMesh {
         self.indices.len() / 3
     }
 
-    pub fn append(&mut self, other: &PartMesh) {
-        let base = self.positions.len() as u32;
-        self.positions.extend_from_slice(&other.positions);
-        self.normals.extend_from_slice(&other.normals);
-        self.indices.extend(other.indices.iter().map(|i| i + base));
-    }
-
     /// A planar convex polygon with its own normal, fanned from its first corner.
     pub fn polygon(&mut self, corners: &[DVec3], normal: DVec3) {
         let base = self.positions.len() as u32;

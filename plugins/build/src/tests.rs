@@ -28,7 +28,7 @@ fn node_axis_jacobian_matches_finite_differences() {
 #[test]
 fn rotational_principal_grid_is_torsion_free_and_stays_put() {
     let d = primitives::cone_frustum_patch(6.0, 2.0, 3.0, std::f64::consts::TAU, 24, 6);
-    let before = axes::vertex_normals(&d.mesh, &d.positions);
+    let before = d.mesh.vertex_normals(&d.positions);
     let (max0, _) = torsion_stats(&d.mesh, &d.positions, &before);
     assert!(max0 < 1e-9, "{max0}");
     let r = optimize_node_axes(&d, NodeAxisSettings::default(), 10).unwrap();

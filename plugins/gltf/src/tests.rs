@@ -27,9 +27,7 @@ fn f32_at(bin: &[u8], o: usize) -> f32 {
 fn a_small_gridshell_exports_every_part_with_member_data_in_y_up_metres() {
     let mut d = primitives::quad_grid(2, 2, 4.0, 4.0);
     primitives::lift(&mut d, |x, y| 3.0 - 0.1 * (x * x + y * y));
-    let axes: Vec<DVec3> = (0..d.mesh.n_vertices())
-        .map(|v| d.mesh.vertex_normal(&d.positions, v))
-        .collect();
+    let axes: Vec<DVec3> = d.mesh.vertex_normals(&d.positions);
     let mut sup = Supports::free(9);
     for v in [0, 2, 6, 8] {
         sup.0[v] = Support::Fixed;

@@ -79,6 +79,13 @@ impl PolyMesh {
             .sum::<DVec3>()
             .normalize_or_zero()
     }
+
+    /// [`Self::vertex_normal`] of every vertex.
+    pub fn vertex_normals(&self, p: &[DVec3]) -> Vec<DVec3> {
+        (0..self.n_vertices())
+            .map(|v| self.vertex_normal(p, v))
+            .collect()
+    }
 }
 
 impl MeshData {

@@ -84,8 +84,8 @@ impl NormalPattern {
             fill[c as usize] += 1;
         }
 
-        // Per column j: (row i, pair) with the diagonal's marker first. Sorted by the pair
-        // too, so the order of the products summed into a slot is fixed and the matrix (and
+        // Per column j: (row i, pair), and a marker pair that makes the diagonal slot exist
+        // (for ε²I) even where no row touches column j. Sorted by the pair too, so the order of the products summed into a slot is fixed and the matrix (and
         // the solve) is the same bit for bit on every run.
         let columns: Vec<Vec<(u32, [u32; 2])>> = (0..n)
             .into_par_iter()
