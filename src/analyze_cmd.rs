@@ -128,7 +128,8 @@ pub fn run(args: AnalyzeArgs) -> Result<(), String> {
     Ok(())
 }
 
-pub(crate) fn load(path: &Path) -> Result<Scene, String> {
+/// A scene file, or a mesh with the boundary fixed and the default loads (no constraints).
+pub fn load(path: &Path) -> Result<Scene, String> {
     match path.extension().and_then(|e| e.to_str()) {
         Some("toml") => Scene::load(path).map_err(|e| e.to_string()),
         Some("obj") => {

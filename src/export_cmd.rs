@@ -39,6 +39,19 @@ pub struct ExportArgs {
     pub json: Option<PathBuf>,
 }
 
+/// The built gridshell of a scene and how it was found.
+pub struct Built {
+    pub gridshell: Gridshell,
+    /// The (solved) design's vertex positions, the gridshell's nodes.
+    pub positions: Vec<nervi_core::mesh::DVec3>,
+    pub axes: AxesReport,
+    pub forces_from: &'static str,
+    pub vertices: usize,
+    pub faces: usize,
+    /// Seconds for the solve, the member forces, the node axes and the build.
+    pub seconds: [(&'static str, f64); 4],
+}
+
 /// Everything one export computed.
 pub struct Export {
     pub gridshell: Gridshell,
@@ -55,14 +68,14 @@ pub fn run(args: ExportArgs) -> Result<(), String> {
             args.gltf.display()
         ));
     }
-    let mut settings = BuildSettings::default();
+    let scene = load(&args.input)?;
+    let mut settings = scene.build;
     if let Some(g) = args.gap {
         settings.gap_m = g;
     }
     if let Some(t) = args.glass {
         settings.glass_thickness_m = t;
     }
-    let scene = load(&args.input)?;
     let x = export(
         &scene,
         &settings,
@@ -84,14 +97,14 @@ pub fn run(args: ExportArgs) -> Result<(), String> {
     Ok(())
 }
 
-/// Solves (if asked), finds the member forces and node axes, builds and writes the GLB.
-pub fn export(
+/// Solves (if asked), finds the member forces and node axes, and builds the gridshell.
+pub fn build_gridshell(
     scene: &crate::scene::Scene,
     settings: &BuildSettings,
     solve: bool,
     iterations: Option<usize>,
     axis_iterations: usize,
-) -> Result<Export, String> {
+) -> Result<Built, String> {
     let t0 = Instant::now();
     let (mut app, e) = spawn_solved(scene, solve, iterations)?;
     let solve_s = t0.elapsed().as_secs_f64();
@@ -133,6 +146,40 @@ pub fn export(
         settings,
     )?;
     let build_s = t.elapsed().as_secs_f64();
+    Ok(Built {
+        gridshell: g,
+        positions: data.positions,
+        axes,
+        forces_from,
+        vertices: mesh.n_vertices(),
+        faces: mesh.n_faces(),
+        seconds: [
+            ("solve", solve_s),
+            ("forces", forces_s),
+            ("node_axes", axes_s),
+            ("build", build_s),
+        ],
+    })
+}
+
+/// Builds the gridshell (see [`build_gridshell`]) and writes it as a GLB.
+pub fn export(
+    scene: &crate::scene::Scene,
+    settings: &BuildSettings,
+    solve: bool,
+    iterations: Option<usize>,
+    axis_iterations: usize,
+) -> Result<Export, String> {
+    let t0 = Instant::now();
+    let Built {
+        gridshell: g,
+        axes,
+        forces_from,
+        vertices,
+        faces,
+        seconds,
+        ..
+    } = build_gridshell(scene, settings, solve, iterations, axis_iterations)?;
     let mut takeoff = serde_json::Map::new();
     for (k, _, v, _) in g.takeoff() {
         takeoff.insert(k.into(), json!(v));
@@ -158,18 +205,19 @@ pub fn export(
     let t = Instant::now();
     let glb = nervi_gltf::glb(&g, &info)?;
     let gltf_s = t.elapsed().as_secs_f64();
+    let mut seconds: serde_json::Map<String, Value> =
+        seconds.iter().map(|&(k, v)| (k.into(), json!(v))).collect();
+    seconds.insert("gltf".into(), json!(gltf_s));
+    seconds.insert("total".into(), json!(t0.elapsed().as_secs_f64()));
     let report = json!({
         "scene": scene.name,
-        "vertices": mesh.n_vertices(),
-        "faces": mesh.n_faces(),
+        "vertices": vertices,
+        "faces": faces,
         "member_forces_from": forces_from,
         "takeoff": takeoff,
         "node_axes": torsion,
         "glb_bytes": glb.len(),
-        "seconds": {
-            "solve": solve_s, "forces": forces_s, "node_axes": axes_s,
-            "build": build_s, "gltf": gltf_s, "total": t0.elapsed().as_secs_f64(),
-        },
+        "seconds": seconds,
     });
     Ok(Export {
         gridshell: g,

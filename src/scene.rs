@@ -55,6 +55,10 @@ pub struct SceneFile {
     /// The frame model of `nervi analyze` (and the playground's live analysis).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub frame: Option<FrameSpec>,
+    /// The built gridshell of `nervi export` and the walkthrough (gap, glass, sizing, …);
+    /// their flags override it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub build: Option<nervi_build::BuildSettings>,
     /// Constraint tables, e.g. `[equilibrium]`, and anything misspelt (an error later).
     #[serde(flatten)]
     pub tables: BTreeMap<String, toml::Value>,
@@ -260,6 +264,8 @@ pub struct Scene {
     pub curvature: Option<CurvatureAnalysis>,
     /// The `[frame]` table (checked when loaded: sections parse, members are edges).
     pub frame: FrameSpec,
+    /// The `[build]` table (validated when loaded), or the defaults.
+    pub build: nervi_build::BuildSettings,
     pub constraints: Vec<(String, f64)>,
     /// The settings table of each constraint that has one (as JSON for the registry).
     pub tables: BTreeMap<String, serde_json::Value>,
@@ -401,6 +407,10 @@ impl Scene {
             &frame_settings.frame,
         )
         .map_err(|m| invalid(file, format!("[frame] {m}")))?;
+        let build = spec.build.unwrap_or_default();
+        build
+            .validate()
+            .map_err(|m| invalid(file, format!("[build] {m}")))?;
         let mut constraints = Vec::new();
         for (name, &w) in &spec.constraints {
             check_constraint(registry, name, w).map_err(|m| invalid(file, m))?;
@@ -413,7 +423,7 @@ impl Scene {
                     file,
                     format!(
                         "unknown section [{name}] (sections: mesh, supports, loads, constraints, \
-                         solver, handles, analysis, frame, and the table of a constraint: {})",
+                         solver, handles, analysis, frame, build, and the table of a constraint: {})",
                         registry.names().join(", ")
                     ),
                 ));
@@ -447,6 +457,7 @@ impl Scene {
             handles,
             curvature,
             frame,
+            build,
             constraints,
             tables,
             settings,
@@ -506,6 +517,7 @@ impl Scene {
             handles: Handles::default(),
             curvature: None,
             frame: FrameSpec::default(),
+            build: Default::default(),
             constraints,
             tables: BTreeMap::new(),
             settings: SolverSettings::default(),

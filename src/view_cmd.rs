@@ -56,6 +56,16 @@ pub struct ViewArgs {
     /// Post-optimize the design --remesh made (play the solver on it).
     #[arg(long, requires = "remesh")]
     pub post_optimize: bool,
+    /// Walk through the built gridshell (steel, glass, plinths) of the solved design instead
+    /// of the playground: starting inside, outside or in the presentation orbit.
+    #[arg(long, value_name = "START", num_args = 0..=1, default_missing_value = "inside",
+          value_parser = ["inside", "outside", "orbit"],
+          conflicts_with_all = ["remesh", "remesh_preview", "play", "faces", "members"])]
+    pub walk: Option<String>,
+    /// Walkthrough rendering quality: auto (low on a software rasterizer such as llvmpipe),
+    /// low or high.
+    #[arg(long, default_value = "auto", value_parser = ["auto", "low", "high"], requires = "walk")]
+    pub quality: String,
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
@@ -75,6 +85,9 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
 }
 
 pub fn run(args: ViewArgs) -> Result<(), String> {
+    if let Some(start) = &args.walk {
+        return walk(&args, start);
+    }
     let design = load(&args.input)?;
     let config = ViewerConfig {
         loader: Some(DesignLoader(Arc::new(load))),
@@ -371,4 +384,72 @@ fn stress_directions() -> CrossFieldSource {
             crosses,
         })
     })
+}
+
+/// `--walk`: solves the scene (when it has constraints), builds its gridshell like
+/// `nervi export` and opens the walkthrough.
+fn walk(args: &ViewArgs, start: &str) -> Result<(), String> {
+    use nervi_render::walk::{Quality, WalkConfig, WalkModel, WalkStart};
+    let scene = nervi::analyze_cmd::load(&args.input)?;
+    let solve = !scene.constraints.is_empty();
+    eprintln!(
+        "{}: {}building the gridshell …",
+        scene.name,
+        if solve { "solving, " } else { "" }
+    );
+    let built = nervi::export_cmd::build_gridshell(&scene, &scene.build, solve, None, 30)?;
+    let g = &built.gridshell;
+    let mut report = vec![format!(
+        "{} vertices, {} faces · member forces from {}",
+        built.vertices, built.faces, built.forces_from
+    )];
+    report.extend(
+        g.takeoff()
+            .into_iter()
+            .map(|(_, label, v, unit)| match unit {
+                "" => format!("{label}: {v:.0}"),
+                _ => format!("{label}: {v:.2} {unit}"),
+            }),
+    );
+    report.push(format!(
+        "node axes: torsion max {:.3}° (vertex normals {:.2}°)",
+        built.axes.torsion_max_deg, built.axes.torsion_before_max_deg
+    ));
+    let model = WalkModel {
+        label: scene.name.clone(),
+        gridshell: built.gridshell,
+        nodes: built.positions,
+        report,
+    };
+    let config = WalkConfig {
+        start: match start {
+            "outside" => WalkStart::Outside,
+            "orbit" => WalkStart::Orbit,
+            _ => WalkStart::Inside,
+        },
+        quality: match args.quality.as_str() {
+            "low" => Quality::Low,
+            "high" => Quality::High,
+            _ => Quality::Auto,
+        },
+        zebra: args.zebra,
+        screenshot: args.screenshot.clone().map(|p| (p, args.frames)),
+        window_size: args.size,
+    };
+    let headless = config.screenshot.is_some();
+    let stats = nervi_render::walk::run_walkthrough(model, config)?;
+    if headless {
+        println!(
+            "{}",
+            serde_json::json!({
+                "walk": start,
+                "quality": format!("{:?}", stats.quality).to_lowercase(),
+                "adapter": stats.adapter,
+                "frames": stats.frames,
+                "median_frame_ms": stats.median_frame_ms,
+                "p90_frame_ms": stats.p90_frame_ms,
+            })
+        );
+    }
+    Ok(())
 }

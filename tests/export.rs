@@ -202,3 +202,72 @@ fn three_js_in_chromium_shows_the_panels_and_the_members() {
         "members visible with the glass: {by_members}"
     );
 }
+
+/// A scene's `[build]` table sets the gridshell (here: a wider glass gap and heavier minimum
+/// sections than the defaults); `--gap` overrides it; bad values are named.
+#[test]
+fn a_scene_build_table_sets_the_gridshell_and_flags_override_it() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let base = std::fs::read_to_string(root.join("assets/scenes/hypar.toml"))
+        .unwrap()
+        .replace(
+            "../meshes/hypar_16x16.obj",
+            root.join("assets/meshes/hypar_16x16.obj").to_str().unwrap(),
+        );
+    let write = |name: &str, table: &str| {
+        let path = tmp(name);
+        std::fs::write(&path, format!("{base}\n{table}")).unwrap();
+        path
+    };
+    let report = |scene: &Path, extra: &[&str]| {
+        let glb = tmp("build_table.glb");
+        let r = tmp("build_table.json");
+        let mut args = vec![
+            "export",
+            scene.to_str().unwrap(),
+            "--gltf",
+            glb.to_str().unwrap(),
+            "--json",
+            r.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        assert_success(&nervi(&args));
+        json(&r)["takeoff"].clone()
+    };
+    let plain = report(&write("build_plain.toml", ""), &[]);
+    let table = "[build]\ngap_m = 0.05\n[build.sizing]\nmin_width_m = 0.05\n";
+    let built = write("build_table.toml", table);
+    let set = report(&built, &[]);
+    let t = |r: &serde_json::Value, k: &str| r[k].as_f64().unwrap();
+    // Minimum sections 100 × 50 instead of 60 × 30: (100·50)/(60·30) = 2.78 times the steel
+    // of the members (every member is at the minimum here; the caps grow with them).
+    assert_eq!(t(&plain, "members_minimum"), t(&plain, "members"));
+    let ratio = t(&set, "steel_mass_t") / t(&plain, "steel_mass_t");
+    assert!(ratio > 2.6 && ratio < 3.0, "steel {ratio:.3}×");
+    // Wider members and gap: less glass.
+    assert!(t(&set, "glass_area_m2") < 0.97 * t(&plain, "glass_area_m2"));
+    // --gap wins over the table: the table's gap of 0.05 m back to the default 0.015 m gives
+    // more glass again with the same (heavier) members.
+    let flagged = report(&built, &["--gap", "0.015"]);
+    assert_eq!(t(&flagged, "steel_mass_t"), t(&set, "steel_mass_t"));
+    assert!(t(&flagged, "glass_area_m2") > t(&set, "glass_area_m2"));
+    for (table, needle) in [
+        (
+            "[build]\ngap_m = -1.0\n",
+            "[build] build settings: gap_m must be ≥ 0",
+        ),
+        ("[build]\ngap = 0.05\n", "unknown field `gap`"),
+    ] {
+        let bad = write("build_bad.toml", table);
+        let glb = tmp("build_bad.glb");
+        assert_one_line_error(
+            &nervi(&[
+                "export",
+                bad.to_str().unwrap(),
+                "--gltf",
+                glb.to_str().unwrap(),
+            ]),
+            needle,
+        );
+    }
+}

@@ -28,6 +28,11 @@ fn asset(rel: &str) -> String {
 
 /// Runs `nervi view SCENE --screenshot PNG` under `xvfb-run` and returns the RGB pixels.
 fn screenshot(scene: &str, png: &Path, extra: &[&str]) -> Vec<[u8; 3]> {
+    view(scene, png, extra).0
+}
+
+/// [`screenshot`], and what the command printed.
+fn view(scene: &str, png: &Path, extra: &[&str]) -> (Vec<[u8; 3]>, String) {
     let size = format!("{}x{}", SIZE.0, SIZE.1);
     let mut args = vec![
         "-a".to_string(),
@@ -51,7 +56,10 @@ fn screenshot(scene: &str, png: &Path, extra: &[&str]) -> Vec<[u8; 3]> {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "nervi view failed: {stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
-    decode(png)
+    (
+        decode(png),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+    )
 }
 
 /// The screenshot's pixels, checked to be the size asked for.
@@ -240,6 +248,178 @@ fn view_reports_bad_scene_in_one_line() {
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(
         err.starts_with("nervi: error: ") && err.contains("exist.toml"),
+        "{err}"
+    );
+}
+
+/// The walkthrough's screenshot (`--walk START`) and its frame-statistics JSON line.
+fn walk(scene: &str, start: &str, extra: &[&str]) -> (Vec<[u8; 3]>, serde_json::Value) {
+    let png = tmp(&format!("walk_{scene}_{start}_{}.png", extra.join("")));
+    let mut args = vec!["--walk", start, "--frames", "6"];
+    args.extend(extra);
+    let (pixels, stdout) = view(&asset(&format!("assets/scenes/{scene}.toml")), &png, &args);
+    let json = stdout
+        .lines()
+        .find_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .unwrap_or_else(|| panic!("no JSON line in {stdout}"));
+    (pixels, json)
+}
+
+/// The rows `rows` (fractions of the height) right of the heads-up display.
+fn band(pixels: &[[u8; 3]], rows: std::ops::Range<f64>) -> Vec<[u8; 3]> {
+    let (r0, r1) = (
+        (rows.start * SIZE.1 as f64) as usize,
+        (rows.end * SIZE.1 as f64) as usize,
+    );
+    pixels
+        .chunks(SIZE.0)
+        .skip(r0)
+        .take(r1 - r0)
+        .flat_map(|row| row[VIEWPORT_LEFT..].iter().copied())
+        .collect()
+}
+
+/// Sky, and the sky through or reflected in glass: clearly blue.
+fn sky(p: [i32; 3]) -> bool {
+    p[2] > 150 && p[2] - p[0] > 25
+}
+
+/// Steel members and node caps: dark and grey.
+fn steel(p: [i32; 3]) -> bool {
+    p.iter().all(|&c| c < 115) && (p[0] - p[2]).abs() < 30
+}
+
+/// The paving and the concrete plinths: mid grey, hardly blue.
+fn grey(p: [i32; 3]) -> bool {
+    p[0] > 100 && p[0] < 215 && (p[0] - p[1]).abs() < 14 && (p[2] - p[0]) < 14
+}
+
+fn shares(pixels: &[[u8; 3]]) -> (f64, f64, f64) {
+    (
+        share(pixels, sky),
+        share(pixels, steel),
+        share(pixels, grey),
+    )
+}
+
+#[test]
+fn walkthrough_inside_shows_the_roof_grid_over_the_floor() {
+    for scene in ["l_shape", "dome_equilibrium"] {
+        let (px, json) = walk(scene, "inside", &[]);
+        // Looking up at the roof: glass and sky with the steel grid across it.
+        let (sky_top, steel_top, _) = shares(&band(&px, 0.0..0.4));
+        // At the feet: the floor.
+        let (_, _, floor) = shares(&band(&px, 0.9..1.0));
+        println!("{scene} inside: top sky {sky_top:.3} steel {steel_top:.3}, floor {floor:.3}");
+        assert!(sky_top > 0.5, "{scene}: roof and sky {sky_top:.3}");
+        assert!(
+            steel_top > 0.008,
+            "{scene}: members overhead {steel_top:.3}"
+        );
+        assert!(floor > 0.6, "{scene}: floor {floor:.3}");
+        // On llvmpipe the automatic quality is the low one, and the frames were timed.
+        assert_eq!(json["quality"], "low", "{json}");
+        assert!(
+            json["adapter"].as_str().unwrap().contains("llvmpipe"),
+            "{json}"
+        );
+        assert!(json["frames"].as_u64().unwrap() >= 1, "{json}");
+        assert!(json["median_frame_ms"].as_f64().unwrap() > 0.0, "{json}");
+    }
+}
+
+#[test]
+fn walkthrough_outside_stands_on_the_floor_facing_the_structure() {
+    for scene in ["l_shape", "dome_equilibrium"] {
+        let (px, _) = walk(scene, "outside", &[]);
+        let (sky_top, _, _) = shares(&band(&px, 0.0..0.25));
+        let (_, steel_mid, grey_mid) = shares(&band(&px, 0.45..0.7));
+        let (_, _, floor) = shares(&band(&px, 0.85..1.0));
+        println!(
+            "{scene} outside: sky {sky_top:.3}, middle steel {steel_mid:.3} grey {grey_mid:.3}, floor {floor:.3}"
+        );
+        assert!(sky_top > 0.9, "{scene}: sky above {sky_top:.3}");
+        assert!(floor > 0.9, "{scene}: floor below {floor:.3}");
+        // At eye height: plinths and members in front of the horizon.
+        assert!(
+            steel_mid > 0.005 && grey_mid > 0.2,
+            "{scene}: {steel_mid:.3} {grey_mid:.3}"
+        );
+    }
+}
+
+#[test]
+fn walkthrough_zebra_and_high_quality_views() {
+    // The zebra glass in the presentation orbit: black and white stripes, panel by panel.
+    let (px, json) = walk("dome_equilibrium", "orbit", &["--zebra"]);
+    let vp = band(&px, 0.3..0.9);
+    let black = share(&vp, |p| p.iter().all(|&c| c < 70));
+    let white = share(&vp, |p| p.iter().all(|&c| c > 225));
+    println!("zebra: black {black:.3} white {white:.3}");
+    assert!(black > 0.03 && white > 0.03, "{black:.3} {white:.3}");
+    assert_eq!(json["walk"], "orbit");
+    // High quality (transmission, MSAA, 4096² shadows) renders on llvmpipe too, if slowly.
+    let (px, json) = walk("l_shape", "outside", &["--quality", "high"]);
+    assert_eq!(json["quality"], "high", "{json}");
+    let (sky_top, _, _) = shares(&band(&px, 0.0..0.25));
+    let (_, _, floor) = shares(&band(&px, 0.85..1.0));
+    assert!(sky_top > 0.9 && floor > 0.9, "{sky_top:.3} {floor:.3}");
+}
+
+#[test]
+fn walkthrough_refuses_playground_flags_and_bad_scenes() {
+    let run = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_nervi"))
+            .args(args)
+            .output()
+            .expect("run nervi");
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let l_shape = asset("assets/scenes/l_shape.toml");
+    let (code, err) = run(&["view", &l_shape, "--walk", "--remesh", "1.0"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--walk") && err.contains("--remesh"), "{err}");
+    let (code, err) = run(&["view", &l_shape, "--walk", "sideways"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("sideways") && err.contains("outside"), "{err}");
+    let (code, err) = run(&["view", &l_shape, "--quality", "high"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--walk"), "{err}");
+    let (code, err) = run(&["view", "does/not/exist.toml", "--walk"]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.starts_with("nervi: error: ") && err.contains("exist.toml"),
+        "{err}"
+    );
+}
+
+/// A screenshot that cannot be written is an error, not a silent success (the error used to
+/// be read from the app's world after `App::run`, which leaves an empty app behind).
+#[test]
+fn an_unwritable_screenshot_is_an_error() {
+    let size = format!("{}x{}", SIZE.0, SIZE.1);
+    let out = Command::new("xvfb-run")
+        .args(["-a", "-s", &format!("-screen 0 {}x{}x24", SIZE.0, SIZE.1)])
+        .arg(env!("CARGO_BIN_EXE_nervi"))
+        .args([
+            "view",
+            &asset("assets/scenes/dome.toml"),
+            "--frames",
+            "3",
+            "--size",
+            &size,
+        ])
+        .args(["--screenshot", "/nonexistent-dir/shot.png"])
+        .env("WGPU_BACKEND", "vulkan")
+        .output()
+        .expect("xvfb-run is missing: install xvfb (see .ci/run)");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("/nonexistent-dir/shot.png: cannot write the screenshot"),
         "{err}"
     );
 }

@@ -101,6 +101,10 @@ pub struct Gridshell {
     pub panel_faces: Vec<usize>,
     pub no_panel: Vec<usize>,
     pub supports: usize,
+    /// The ground the plinths stand in (m): half their depth below the lowest supported
+    /// node's underside, so that they show (the walkthrough's floor); the lowest node's
+    /// underside when nothing is supported.
+    pub floor_z: f64,
     pub steel_mass_kg: f64,
     pub glass_area_m2: f64,
     pub glass_mass_kg: f64,
@@ -322,11 +326,11 @@ pub fn build(
             .filter(|&v| sp.is_supported(v))
             .collect()
     });
-    if let Some(ground) = supported
+    let lowest_support = supported
         .iter()
         .map(|&v| p[v].z - node_h[v])
-        .reduce(f64::min)
-    {
+        .reduce(f64::min);
+    if let Some(ground) = lowest_support {
         let bottom_z = ground - s.plinth_depth_m;
         let w = 0.5 * s.plinth_width_m;
         for &v in &supported {
@@ -353,6 +357,12 @@ pub fn build(
         panel_faces,
         no_panel,
         supports: supported.len(),
+        floor_z: match lowest_support {
+            Some(z) => z - 0.5 * s.plinth_depth_m,
+            None => (0..nv)
+                .map(|v| p[v].z - node_h[v])
+                .fold(f64::INFINITY, f64::min),
+        },
         steel_mass_kg: density * (member_volume + cap_volume),
         glass_area_m2: glass_area,
         glass_mass_kg: s.glass_density * s.glass_thickness_m * glass_area,
@@ -466,6 +476,14 @@ mod tests {
             "{lo} {hi}"
         );
         assert_eq!(gs.supports, 4);
+        // The floor: half the 0.4 m plinth depth below the supported nodes' 60 mm underside.
+        assert!((gs.floor_z - (-0.06 - 0.2)).abs() < 1e-12, "{}", gs.floor_z);
+        let plinth_z = gs.support_mesh.positions.iter().map(|q| q[2]);
+        let (lo, hi) = plinth_z.fold((f32::MAX, f32::MIN), |(a, b), z| (a.min(z), b.max(z)));
+        assert!(
+            lo < gs.floor_z as f32 && hi > gs.floor_z as f32,
+            "{lo} {hi}"
+        );
         assert_eq!(gs.member_mesh.n_vertices(), 24 * crate::parts::BOX_VERTICES);
     }
 
@@ -477,6 +495,13 @@ mod tests {
         let f = vec![-100.0, 1000.0, 0.0, 0.0];
         let gs = build(&g.mesh, &g.positions, &axes, Some(&f), None, &s).unwrap();
         assert!(gs.members.iter().any(|m| m.governs == Governs::Strength));
+        // Nothing supported: the floor is the lowest node's underside (the deepest member).
+        let deepest = gs.members.iter().map(|m| m.height_m).fold(0.0, f64::max);
+        assert!(
+            (gs.floor_z + deepest).abs() < 1e-12,
+            "{} {deepest}",
+            gs.floor_z
+        );
         let err = build(&g.mesh, &g.positions, &axes, Some(&f[..3]), None, &s).unwrap_err();
         assert!(err.contains("3 member forces for 4 edges"), "{err}");
         let mut bad = axes.clone();

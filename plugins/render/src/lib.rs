@@ -19,6 +19,7 @@ pub mod screenshot;
 pub mod solver_host;
 pub mod undo;
 pub mod viewport;
+pub mod walk;
 pub mod zebra;
 
 pub use overlays::{
@@ -209,15 +210,11 @@ pub fn run_viewer(design: LoadedDesign, config: ViewerConfig) -> Result<(), Stri
     if let Some(hook) = config.on_remeshed {
         app.insert_resource(hook);
     }
-    if let Some((path, frames)) = config.screenshot {
-        screenshot::add_to(&mut app, screenshot::ScreenshotPlan::new(path, frames));
-    }
+    let capture = config.screenshot.map(|(path, frames)| {
+        screenshot::add_to(&mut app, screenshot::ScreenshotPlan::new(path, frames))
+    });
     let exit = app.run();
-    if let Some(err) = app
-        .world()
-        .get_resource::<screenshot::ScreenshotError>()
-        .and_then(|e| e.0.clone())
-    {
+    if let Some(err) = capture.and_then(|c| c.get()) {
         return Err(err);
     }
     match exit {

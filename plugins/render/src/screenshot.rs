@@ -10,8 +10,8 @@ use bevy::render::render_resource::PipelineCache;
 use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured};
 use bevy::render::{Render, RenderApp};
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 
 /// `--screenshot PATH --frames N`.
 #[derive(Resource, Debug, Clone)]
@@ -47,13 +47,22 @@ const SETTLED_FRAMES: u32 = 3;
 #[derive(Resource, Clone, Default)]
 pub struct PipelinesReady(Arc<AtomicBool>);
 
+impl PipelinesReady {
+    /// Every pipeline queued so far is compiled.
+    pub fn is_ready(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+}
+
 fn watch_pipelines(cache: Res<PipelineCache>, ready: Res<PipelinesReady>) {
     let idle = cache.waiting_pipelines().next().is_none() && cache.pipelines().next().is_some();
     ready.0.store(idle, Ordering::Relaxed);
 }
 
-/// Adds the screenshot plan's systems (after `DefaultPlugins`).
-pub fn add_to(app: &mut App, plan: ScreenshotPlan) {
+/// Adds the screenshot plan's systems (after `DefaultPlugins`). The returned handle holds
+/// the capture's error once the app has run (`App::run` leaves an empty app behind, so the
+/// error cannot be read from its world).
+pub fn add_to(app: &mut App, plan: ScreenshotPlan) -> ScreenshotError {
     let ready = PipelinesReady::default();
     match app.get_sub_app_mut(RenderApp) {
         Some(render) => {
@@ -63,20 +72,32 @@ pub fn add_to(app: &mut App, plan: ScreenshotPlan) {
         }
         None => ready.0.store(true, Ordering::Relaxed),
     }
+    let errors = ScreenshotError::default();
     app.insert_resource(plan)
         .insert_resource(ready)
-        .init_resource::<ScreenshotError>()
+        .insert_resource(errors.clone())
         .add_systems(Update, screenshot_countdown);
+    errors
 }
 
 /// Set when the capture could not be written; the viewer then exits with an error.
 #[derive(Resource, Debug, Default, Clone)]
-pub struct ScreenshotError(pub Option<String>);
+pub struct ScreenshotError(Arc<Mutex<Option<String>>>);
+
+impl ScreenshotError {
+    fn set(&self, e: String) {
+        *self.0.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
+    }
+
+    pub fn get(&self) -> Option<String> {
+        self.0.lock().unwrap_or_else(|p| p.into_inner()).clone()
+    }
+}
 
 fn screenshot_countdown(
     mut commands: Commands,
     mut plan: ResMut<ScreenshotPlan>,
-    mut errors: ResMut<ScreenshotError>,
+    errors: Res<ScreenshotError>,
     mut exit: MessageWriter<AppExit>,
     ready: Res<PipelinesReady>,
 ) {
@@ -94,7 +115,7 @@ fn screenshot_countdown(
             let path = plan.path.clone();
             commands.spawn(Screenshot::primary_window()).observe(
                 move |captured: On<ScreenshotCaptured>,
-                      mut errors: ResMut<ScreenshotError>,
+                      errors: Res<ScreenshotError>,
                       mut exit: MessageWriter<AppExit>| {
                     let result = captured
                         .image
@@ -103,7 +124,7 @@ fn screenshot_countdown(
                         .map_err(|e| e.to_string())
                         .and_then(|img| img.to_rgb8().save(&path).map_err(|e| e.to_string()));
                     if let Err(e) = result {
-                        errors.0 = Some(format!(
+                        errors.set(format!(
                             "{}: cannot write the screenshot: {e}",
                             path.display()
                         ));
@@ -113,7 +134,7 @@ fn screenshot_countdown(
             );
         }
         Some(at) if plan.frame > at + CAPTURE_TIMEOUT_FRAMES => {
-            errors.0 = Some("the screenshot was not captured (no frame was presented)".into());
+            errors.set("the screenshot was not captured (no frame was presented)".into());
             exit.write(AppExit::error());
         }
         _ => {}
