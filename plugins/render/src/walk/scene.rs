@@ -444,16 +444,27 @@ fn resolve_quality(mut walk: ResMut<Walk>, adapter: Option<Res<RenderAdapterInfo
         walk.adapter = format!("{} ({:?})", info.name, info.device_type);
     }
     if walk.quality == Quality::Auto {
-        let software = format!("{:?}", info.device_type) == "Cpu"
-            || ["llvmpipe", "swiftshader", "softpipe"]
-                .iter()
-                .any(|s| info.name.to_lowercase().contains(s));
-        walk.quality = if software {
+        walk.quality = if is_software(&info.name, &format!("{:?}", info.device_type)) {
             Quality::Low
         } else {
             Quality::High
         };
     }
+}
+
+/// A software rasterizer, by wgpu's device type (`Cpu`) or a known driver name.
+fn is_software(name: &str, device_type: &str) -> bool {
+    let name = name.to_lowercase();
+    device_type == "Cpu"
+        || [
+            "llvmpipe",
+            "lavapipe",
+            "swiftshader",
+            "softpipe",
+            "basic render driver",
+        ]
+        .iter()
+        .any(|s| name.contains(s))
 }
 
 fn keys(
@@ -700,4 +711,130 @@ fn hud(
                 ui.label(line);
             }
         });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bevy::ecs::system::RunSystemOnce;
+
+    #[test]
+    fn software_rasterizers_are_recognised() {
+        assert!(is_software("llvmpipe (LLVM 15.0.6, 256 bits)", "Cpu"));
+        assert!(is_software("SwiftShader Device (Subzero)", "Other"));
+        assert!(!is_software("NVIDIA H100 80GB HBM3", "DiscreteGpu"));
+        assert!(!is_software(
+            "AMD Radeon Graphics (RADV RENOIR)",
+            "IntegratedGpu"
+        ));
+    }
+
+    /// `apply_quality` alone on a world with the walkthrough's camera, sun and glass.
+    #[test]
+    fn quality_and_zebra_switch_msaa_shadows_glass_and_resolution() {
+        let mut world = World::new();
+        let mut materials = Assets::<StandardMaterial>::default();
+        let transmissive = materials.add(StandardMaterial::default());
+        let blended = materials.add(StandardMaterial::default());
+        let low_image = Handle::<Image>::default();
+        world.insert_resource(Walk {
+            label: "test".into(),
+            report: vec![],
+            site: Site {
+                nodes: vec![Vec3::ZERO],
+                floor_z: 0.0,
+                min: Vec3::splat(-10.0),
+                max: Vec3::splat(10.0),
+            },
+            mode: Mode::FirstPerson,
+            quality: Quality::Auto,
+            adapter: String::new(),
+            zebra: false,
+            drawn: None,
+            parts: None,
+        });
+        world.insert_resource(GlassMaterials {
+            transmissive: transmissive.clone(),
+            blended: blended.clone(),
+        });
+        world.insert_resource(LowResolution {
+            image: low_image.clone(),
+            texture: None,
+        });
+        world.init_resource::<DirectionalLightShadowMap>();
+        let camera = world
+            .spawn((
+                Camera3d::default(),
+                Msaa::Sample4,
+                ScreenSpaceTransmission::default(),
+                RenderTarget::Window(WindowRef::Primary),
+            ))
+            .id();
+        let sun = world
+            .spawn((Sun, bevy::light::CascadeShadowConfig::default()))
+            .id();
+        let glass = world
+            .spawn((
+                Glass,
+                MeshMaterial3d(transmissive.clone()),
+                Visibility::Inherited,
+            ))
+            .id();
+        let zebra = world.spawn((ZebraGlass, Visibility::Hidden)).id();
+        let run = |world: &mut World| world.run_system_once(apply_quality).unwrap();
+
+        // Auto is left alone until the adapter is known.
+        run(&mut world);
+        assert_eq!(*world.get::<Msaa>(camera).unwrap(), Msaa::Sample4);
+
+        world.resource_mut::<Walk>().quality = Quality::Low;
+        run(&mut world);
+        assert_eq!(*world.get::<Msaa>(camera).unwrap(), Msaa::Off);
+        assert_eq!(
+            world.get::<ScreenSpaceTransmission>(camera).unwrap().steps,
+            0
+        );
+        assert!(matches!(
+            world.get::<RenderTarget>(camera).unwrap(),
+            RenderTarget::Image(t) if t.handle == low_image
+        ));
+        assert_eq!(world.resource::<DirectionalLightShadowMap>().size, 2048);
+        let cascades = world.get::<bevy::light::CascadeShadowConfig>(sun).unwrap();
+        assert_eq!(cascades.bounds.len(), 1);
+        assert_eq!(
+            world
+                .get::<MeshMaterial3d<StandardMaterial>>(glass)
+                .unwrap()
+                .0,
+            blended
+        );
+
+        world.resource_mut::<Walk>().quality = Quality::High;
+        world.resource_mut::<Walk>().zebra = true;
+        run(&mut world);
+        assert_eq!(*world.get::<Msaa>(camera).unwrap(), Msaa::Sample4);
+        assert_eq!(
+            world.get::<ScreenSpaceTransmission>(camera).unwrap().steps,
+            1
+        );
+        assert!(matches!(
+            world.get::<RenderTarget>(camera).unwrap(),
+            RenderTarget::Window(WindowRef::Primary)
+        ));
+        assert_eq!(world.resource::<DirectionalLightShadowMap>().size, 4096);
+        let cascades = world.get::<bevy::light::CascadeShadowConfig>(sun).unwrap();
+        assert_eq!(cascades.bounds.len(), 3);
+        assert_eq!(
+            world
+                .get::<MeshMaterial3d<StandardMaterial>>(glass)
+                .unwrap()
+                .0,
+            transmissive
+        );
+        assert_eq!(*world.get::<Visibility>(glass).unwrap(), Visibility::Hidden);
+        assert_eq!(
+            *world.get::<Visibility>(zebra).unwrap(),
+            Visibility::Inherited
+        );
+    }
 }
