@@ -157,7 +157,7 @@ fn analyze_reports_mechanisms_and_bad_input_in_one_line() {
 
 #[test]
 fn a_scene_frame_table_sets_sections_and_flags_override_it() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = root();
     let base = std::fs::read_to_string(root.join("assets/scenes/saddle.toml"))
         .unwrap()
         .replace(

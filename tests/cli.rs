@@ -2,7 +2,6 @@
 
 mod common;
 use common::*;
-use std::path::Path;
 
 #[test]
 fn dome_scene_is_planarized_and_reported() {
@@ -205,7 +204,7 @@ fn bench_prints_json_lines_with_timings() {
 fn scene_curvature_analysis_follows_the_solve() {
     use nervi_core::curvature::vertex_curvatures;
     use nervi_core::prelude::*;
-    let dome = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/meshes/dome_20x20.obj");
+    let dome = root().join("assets/meshes/dome_20x20.obj");
     let scene = tmp("dome_curvature.toml");
     std::fs::write(
         &scene,

@@ -124,7 +124,7 @@ fn bundled_meshes_match_their_generators() {
 const EXAMPLES: [&str; 3] = ["dome_equilibrium", "l_shape", "saddle"];
 
 fn scene_path(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("assets/scenes/{name}.toml"))
+    root().join(format!("assets/scenes/{name}.toml"))
 }
 
 /// Each example, solved by `nervi solve` in 10 steps, meets the thesis criteria (DESIGN §5):
@@ -182,8 +182,7 @@ fn bundled_examples_meet_the_thesis_criteria_in_ten_steps() {
 /// The README's row for a bundled example: (criteria met at step, max planarity %, mean
 /// equilibrium % after 10 steps), read from the table so that the figures cannot go stale.
 fn readme_figures(name: &str) -> (usize, f64, f64) {
-    let readme =
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
     let row = readme
         .lines()
         .find(|l| l.starts_with(&format!("| `{name}.toml` |")))

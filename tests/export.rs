@@ -12,15 +12,13 @@ use std::process::Command;
 const SCENES: [&str; 5] = ["dome", "dome_equilibrium", "l_shape", "hypar", "saddle"];
 
 fn node(script: &str, args: &[&Path]) -> std::process::Output {
-    let root = env!("CARGO_MANIFEST_DIR");
+    let root = root();
     assert!(
-        Path::new(root)
-            .join("tools/gltf/node_modules/gltf-validator")
-            .exists(),
+        root.join("tools/gltf/node_modules/gltf-validator").exists(),
         "tools/gltf/node_modules is missing: run `npm ci --prefix tools/gltf`"
     );
     Command::new("node")
-        .arg(Path::new(root).join("tools/gltf").join(script))
+        .arg(root.join("tools/gltf").join(script))
         .args(args)
         .output()
         .expect("node is missing: install nodejs (see .ci/run)")
@@ -207,7 +205,7 @@ fn three_js_in_chromium_shows_the_panels_and_the_members() {
 /// sections than the defaults); `--gap` overrides it; bad values are named.
 #[test]
 fn a_scene_build_table_sets_the_gridshell_and_flags_override_it() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = root();
     let base = std::fs::read_to_string(root.join("assets/scenes/hypar.toml"))
         .unwrap()
         .replace(

@@ -20,10 +20,7 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn asset(rel: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join(rel)
-        .display()
-        .to_string()
+    common::root().join(rel).display().to_string()
 }
 
 /// Runs `nervi view SCENE --screenshot PNG` under `xvfb-run` and returns the RGB pixels.

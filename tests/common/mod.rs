@@ -4,11 +4,20 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// The package root, read when the test runs: `cargo test` sets `CARGO_MANIFEST_DIR`, and a
+/// test binary built in another checkout that shares the target directory (cargo reuses it)
+/// would otherwise look for the assets where that checkout was.
+pub fn root() -> PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")))
+}
+
 /// Runs `nervi ARGS` in the package root.
 pub fn nervi(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_nervi"))
         .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .current_dir(root())
         .output()
         .expect("run nervi")
 }
@@ -53,7 +62,7 @@ pub fn obj_text(header: &str, d: &nervi_core::mesh::MeshData) -> String {
 /// Each bundled file (path from the package root, text) equals what its generator writes;
 /// with `NERVI_WRITE_MESHES=1` the files are rewritten first.
 pub fn check_bundled(files: Vec<(&str, String)>) {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = root();
     let write = std::env::var_os("NERVI_WRITE_MESHES").is_some();
     for (path, text) in files {
         let file = root.join(path);

@@ -360,7 +360,9 @@ fn roof_from_an_irregular_triangulation() {
 }
 
 fn bundled(name: &str) -> MeshData {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/meshes");
+    // Read at run time: a test binary reused from another checkout keeps its own env!().
+    let dir = std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into());
+    let path = std::path::Path::new(&dir).join("../../assets/meshes");
     nervi_core::mesh::obj::read_obj(&path.join(name)).unwrap()
 }
 
