@@ -168,6 +168,12 @@ fn bundled_examples_meet_the_thesis_criteria_in_ten_steps() {
         // Spans of 24–30 m at about 1.4 kN per m² of roof: the steel weighs ~ 0.1–0.3 m³.
         let volume = v["volume_m3"].as_f64().unwrap();
         assert!(volume > 0.05 && volume < 1.0, "{name}: {volume} m³");
+        // In equilibrium no layout carries the loads and reactions with less (Maxwell).
+        let bound = v["maxwell_bound_m3"].as_f64().unwrap();
+        assert!(
+            bound > 0.0 && bound <= volume * (1.0 + 1e-3),
+            "{name}: {bound} vs {volume}"
+        );
         assert!(v["gliding_max_mm"].as_f64().unwrap() < 1.0, "{name}: {v}");
         assert_eq!(
             v["equilibrium_worst_vertices"].as_array().unwrap().len(),

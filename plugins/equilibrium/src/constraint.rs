@@ -278,6 +278,7 @@ impl Constraint for Equilibrium {
         "max_compression_kN",
         "max_tension_kN",
         "volume_m3",
+        "maxwell_bound_m3",
     ];
 
     fn weight(&self) -> f64 {

@@ -92,6 +92,12 @@ pub struct EquilibriumOutputs {
     pub equilibrium_max_pct: f64,
     /// Σ|fₑ|lₑ/σ, m³.
     pub volume_m3: f64,
+    /// Maxwell's bound |Σᵢ Fᵢ·xᵢ|/σ, m³, Fᵢ the external forces (loads and reactions). By
+    /// virtual work Σₑ fₑlₑ = −Σᵢ Fᵢ·xᵢ in equilibrium, so no structure carrying these forces
+    /// at these points weighs less, and a pure compression (or tension) state weighs exactly
+    /// this whatever its layout (Maxwell's lemma, thesis §5.4); a volume below it means the
+    /// equilibrium is broken.
+    pub maxwell_bound_m3: f64,
     /// Largest compression and largest tension force (both ≥ 0), kN.
     pub max_compression_kn: f64,
     pub max_tension_kn: f64,
@@ -149,6 +155,12 @@ impl EquilibriumOutputs {
                 "kN",
             ),
             ("volume_m3", "fully stressed volume", self.volume_m3, "m³"),
+            (
+                "maxwell_bound_m3",
+                "Maxwell bound |Σ F·x|/σ",
+                self.maxwell_bound_m3,
+                "m³",
+            ),
         ];
         for (key, label, value, unit) in items {
             out.push(source, key, label, value, unit);
@@ -220,6 +232,12 @@ pub fn analyse(
             reactions.push((v, -sum[v]));
         }
     }
+    // Σ F·x about the centroid (the forces sum to zero only in equilibrium).
+    let centroid = p.iter().sum::<DVec3>() / n.max(1) as f64;
+    let load_work: f64 = (0..n)
+        .map(|v| -vertex_loads[v] * (p[v].z - centroid.z))
+        .sum();
+    let reaction_work: f64 = reactions.iter().map(|&(v, r)| r.dot(p[v] - centroid)).sum();
     let unit = mean_load.max(f64::MIN_POSITIVE);
     let pct: Vec<f64> = (0..n)
         .filter(|&v| free[v])
@@ -236,6 +254,7 @@ pub fn analyse(
             .map(|(f, l)| f.abs() * l)
             .sum::<f64>()
             / sigma,
+        maxwell_bound_m3: (load_work + reaction_work).abs() / sigma,
         max_compression_kn: axial.iter().copied().fold(0.0, f64::max),
         max_tension_kn: axial.iter().map(|f| -f).fold(0.0, f64::max),
         lengths,

@@ -213,3 +213,93 @@ fn inputs_that_cannot_mean_anything_are_refused() {
     let msg = EquilibriumError::NoSupports.to_string();
     assert!(msg.contains("supports") && !msg.contains('\n'), "{msg}");
 }
+
+/// Maxwell's lemma (thesis §5.4): in equilibrium Σₑ fₑlₑ = −Σᵢ Fᵢ·xᵢ (virtual work, Fᵢ the loads
+/// and reactions), so a compression-only gridshell's fully stressed volume is |Σ F·x|/σ
+/// whatever its layout; with both signs, the minority sign's members add twice their volume;
+/// and a volume below the bound means broken equilibrium.
+#[test]
+fn maxwell_lemma_holds_on_compression_gridshells_and_mixed_signs_add_twice_the_minority() {
+    let triangulated = nervi_core::mesh::primitives::triangulate_quads(&perturbed_dome());
+    for (name, data) in [
+        ("perturbed dome", perturbed_dome()),
+        ("dimpled dome", dimpled_dome()),
+        ("triangulated dome", triangulated),
+    ] {
+        let (mut app, e) = post_optimization_of(data, EquilibriumMode::Compression, 0.01);
+        run(&mut app, e, 20);
+        let o = crate::outputs(app.world(), e).unwrap();
+        assert!(
+            o.equilibrium_max_pct < 0.1,
+            "{name}: {} %",
+            o.equilibrium_max_pct
+        );
+        assert!(o.axial_forces.iter().all(|&f| f >= 0.0));
+        let gap = (o.volume_m3 - o.maxwell_bound_m3) / o.volume_m3;
+        eprintln!(
+            "{name}: volume {:.6} m³, Maxwell bound {:.6} m³ (gap {gap:.2e})",
+            o.volume_m3, o.maxwell_bound_m3
+        );
+        assert!(gap.abs() < 1e-4, "{name}: {gap}");
+        assert_eq!(metric(&app, e, "maxwell_bound_m3"), o.maxwell_bound_m3);
+
+        // Half the force densities: no longer in equilibrium, and the volume falls below
+        // the bound (the loads still do their work, the members only half of it).
+        let half: Vec<f64> = o.force_densities.iter().map(|w| 0.5 * w).collect();
+        let world = app.world();
+        let (mesh, p) = (
+            world.get::<PolyMesh>(e).unwrap(),
+            &world.get::<Positions>(e).unwrap().0,
+        );
+        let broken = crate::outputs::analyse(
+            mesh,
+            p,
+            world.get(e),
+            world.get(e),
+            &half,
+            Default::default(),
+        );
+        assert!(broken.equilibrium_mean_pct > 10.0);
+        assert!(
+            broken.volume_m3 < broken.maxwell_bound_m3,
+            "{name}: {} vs {}",
+            broken.volume_m3,
+            broken.maxwell_bound_m3
+        );
+    }
+    // Either sign on a saddle (20 m square, 5 m up and 2.5 m down at the edges' middles): it hangs
+    // in tension one way, arches in compression the other. Σ fℓ = C − T (the compression and
+    // tension volumes times σ) = −Σ F·x, so the volume C + T exceeds the bound |C − T| by
+    // exactly twice the smaller share.
+    let mut saddle = quad_grid(12, 12, 20.0, 20.0);
+    lift(&mut saddle, |x, y| 0.05 * x * x - 0.025 * y * y);
+    let (mut app, e) = post_optimization_of(saddle, EquilibriumMode::Any, 0.01);
+    run(&mut app, e, 20);
+    let o = crate::outputs(app.world(), e).unwrap();
+    assert!(o.equilibrium_max_pct < 0.1, "{} %", o.equilibrium_max_pct);
+    let sigma = crate::AllowableStress::default().kn_per_m2();
+    let tension: f64 = o
+        .axial_forces
+        .iter()
+        .zip(&o.lengths)
+        .filter(|(f, _)| **f < 0.0)
+        .map(|(f, l)| -f * l)
+        .sum::<f64>()
+        / sigma;
+    eprintln!(
+        "saddle: volume {:.6} m³, bound {:.6} m³, tension {tension:.6} m³",
+        o.volume_m3, o.maxwell_bound_m3
+    );
+    assert!(tension > 0.1 * o.volume_m3, "tension {tension}");
+    assert!(
+        o.maxwell_bound_m3 > 0.1 * o.volume_m3,
+        "{}",
+        o.maxwell_bound_m3
+    );
+    let compression = o.volume_m3 - tension;
+    let excess = o.volume_m3 - o.maxwell_bound_m3;
+    assert!(
+        (excess - 2.0 * tension.min(compression)).abs() < 1e-4 * o.volume_m3,
+        "{excess} vs 2 × min({tension}, {compression})"
+    );
+}

@@ -70,6 +70,15 @@ fn pyramid_force_densities_reactions_and_volume_by_hand() {
     assert!((o.total_load_kn - total).abs() < 1e-9);
     let sigma = AllowableStress::default().kn_per_m2();
     assert!((o.volume_m3 - 4.0 * w * bar * bar / sigma).abs() < 1e-15);
+    // Maxwell: the apex load P = 4wh at height h and the corner reactions' horizontal parts
+    // −w·(cₓ, c_y) at the corners do Σ F·x = −4wh² − 4·2a²w = −4w·bar²: all compression, so the
+    // volume is the bound.
+    assert!(
+        (o.maxwell_bound_m3 - o.volume_m3).abs() < 1e-12 * o.volume_m3,
+        "{} vs {}",
+        o.maxwell_bound_m3,
+        o.volume_m3
+    );
     assert!((o.max_compression_kn - w * bar).abs() < 1e-9 && o.max_tension_kn == 0.0);
     assert!(metric(&app, e, "equilibrium_max_pct") < 1e-9, "{stats:?}");
     assert!((metric(&app, e, "volume_m3") - o.volume_m3).abs() < 1e-15);
