@@ -121,6 +121,31 @@ impl Plugin for NerviRenderPlugin {
     }
 }
 
+/// An app with bevy's default plugins on one `width × height` window (scale factor 1, no
+/// vsync, quiet logs) and egui: the playground's and the walkthrough's base.
+pub(crate) fn window_app(title: String, (w, h): (u32, u32)) -> App {
+    let mut app = App::new();
+    app.add_plugins(
+        DefaultPlugins
+            .set(WindowPlugin {
+                primary_window: Some(Window {
+                    title,
+                    resolution: WindowResolution::new(w, h).with_scale_factor_override(1.0),
+                    present_mode: PresentMode::AutoNoVsync,
+                    ..default()
+                }),
+                ..default()
+            })
+            .set(bevy::log::LogPlugin {
+                level: bevy::log::Level::WARN,
+                filter: "wgpu=error,naga=warn,bevy_render=warn,bevy_winit=warn".into(),
+                ..default()
+            }),
+    )
+    .add_plugins(EguiPlugin::default());
+    app
+}
+
 /// Opens the playground on `design` and runs until the window is closed (or the screenshot
 /// is written).
 pub fn run_viewer(design: LoadedDesign, config: ViewerConfig) -> Result<(), String> {
@@ -169,41 +194,22 @@ pub fn run_viewer(design: LoadedDesign, config: ViewerConfig) -> Result<(), Stri
         &edge_names,
         config.edge_scalar.as_deref(),
     )?;
-    let mut app = App::new();
-    let (w, h) = config.window_size;
-    app.add_plugins(
-        DefaultPlugins
-            .set(WindowPlugin {
-                primary_window: Some(Window {
-                    title,
-                    resolution: WindowResolution::new(w, h).with_scale_factor_override(1.0),
-                    present_mode: PresentMode::AutoNoVsync,
-                    ..default()
-                }),
-                ..default()
-            })
-            .set(bevy::log::LogPlugin {
-                level: bevy::log::Level::WARN,
-                filter: "wgpu=error,naga=warn,bevy_render=warn,bevy_winit=warn".into(),
-                ..default()
-            }),
-    )
-    .add_plugins(EguiPlugin::default())
-    .add_plugins(NerviRenderPlugin)
-    .insert_resource(config.overlays)
-    .insert_resource(viewport::ViewSettings {
-        face_scalar,
-        // The members coloured, the faces step back unless a face colouring was asked for.
-        plain_faces: edge_scalar.is_some() && config.face_scalar.is_none(),
-        edge_scalar,
-        zebra: config.zebra,
-        ..Default::default()
-    })
-    .insert_resource(remesh::RemeshPanel::new(config.remesh))
-    .insert_resource(host)
-    .insert_resource(edits)
-    .insert_resource(snapshot)
-    .insert_resource(camera::FrameRequest(true));
+    let mut app = window_app(title, config.window_size);
+    app.add_plugins(NerviRenderPlugin)
+        .insert_resource(config.overlays)
+        .insert_resource(viewport::ViewSettings {
+            face_scalar,
+            // The members coloured, the faces step back unless a face colouring was asked for.
+            plain_faces: edge_scalar.is_some() && config.face_scalar.is_none(),
+            edge_scalar,
+            zebra: config.zebra,
+            ..Default::default()
+        })
+        .insert_resource(remesh::RemeshPanel::new(config.remesh))
+        .insert_resource(host)
+        .insert_resource(edits)
+        .insert_resource(snapshot)
+        .insert_resource(camera::FrameRequest(true));
     if let Some(loader) = config.loader {
         app.insert_resource(loader);
     }

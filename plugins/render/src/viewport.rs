@@ -161,22 +161,7 @@ pub(crate) fn setup_viewport(
     ));
     // egui gets its own full-window camera drawn over the 3D one: the 3D camera's viewport
     // excludes the side panel, and egui would otherwise be confined to that viewport too.
-    egui_settings.auto_create_primary_context = false;
-    commands.spawn((
-        PrimaryEguiContext,
-        Camera2d,
-        Msaa::Off,
-        RenderLayers::none(),
-        Camera {
-            order: 1,
-            output_mode: CameraOutputMode::Write {
-                blend_state: Some(BlendState::ALPHA_BLENDING),
-                clear_color: ClearColorConfig::None,
-            },
-            clear_color: ClearColorConfig::Custom(Color::NONE),
-            ..default()
-        },
-    ));
+    spawn_egui_overlay(&mut commands, &mut egui_settings);
     let faces = meshes.add(to_mesh(Buffers::default()));
     let beams = meshes.add(to_mesh(Buffers::default()));
     commands.spawn((
@@ -212,6 +197,27 @@ pub(crate) fn setup_viewport(
         beams,
         drawn: None,
     });
+}
+
+/// egui on a full-window camera of its own, drawn over the 3D camera (whose viewport or
+/// target may be smaller than the window).
+pub(crate) fn spawn_egui_overlay(commands: &mut Commands, egui_settings: &mut EguiGlobalSettings) {
+    egui_settings.auto_create_primary_context = false;
+    commands.spawn((
+        PrimaryEguiContext,
+        Camera2d,
+        Msaa::Off,
+        RenderLayers::none(),
+        Camera {
+            order: 1,
+            output_mode: CameraOutputMode::Write {
+                blend_state: Some(BlendState::ALPHA_BLENDING),
+                clear_color: ClearColorConfig::None,
+            },
+            clear_color: ClearColorConfig::Custom(Color::NONE),
+            ..default()
+        },
+    ));
 }
 
 fn to_mesh(mut b: Buffers) -> Mesh {

@@ -12,8 +12,6 @@ pub mod scene;
 pub mod sky;
 
 use bevy::prelude::*;
-use bevy::window::{PresentMode, WindowResolution};
-use bevy_egui::EguiPlugin;
 use nervi_build::Gridshell;
 use nervi_core::mesh::DVec3;
 use std::path::PathBuf;
@@ -76,26 +74,8 @@ pub fn run_walkthrough(model: WalkModel, config: WalkConfig) -> Result<WalkStats
     let site = scene::site_of(&model.gridshell, &model.nodes)?;
     let title = format!("Nervi walkthrough — {}", model.label);
     let (w, h) = config.window_size;
-    let mut app = App::new();
-    app.add_plugins(
-        DefaultPlugins
-            .set(WindowPlugin {
-                primary_window: Some(Window {
-                    title,
-                    resolution: WindowResolution::new(w, h).with_scale_factor_override(1.0),
-                    present_mode: PresentMode::AutoNoVsync,
-                    ..default()
-                }),
-                ..default()
-            })
-            .set(bevy::log::LogPlugin {
-                level: bevy::log::Level::WARN,
-                filter: "wgpu=error,naga=warn,bevy_render=warn,bevy_winit=warn".into(),
-                ..default()
-            }),
-    )
-    .add_plugins(EguiPlugin::default())
-    .add_plugins(scene::WalkPlugin {
+    let mut app = crate::window_app(title, config.window_size);
+    app.add_plugins(scene::WalkPlugin {
         model,
         site,
         start: config.start,

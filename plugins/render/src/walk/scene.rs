@@ -8,8 +8,7 @@ use crate::camera::OrbitCamera;
 use crate::screenshot::PipelinesReady;
 use crate::zebra::ZebraMaterial;
 use bevy::asset::RenderAssetUsages;
-use bevy::camera::visibility::RenderLayers;
-use bevy::camera::{CameraOutputMode, ImageRenderTarget, RenderTarget};
+use bevy::camera::{ImageRenderTarget, RenderTarget};
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll, MouseScrollUnit};
 use bevy::light::{
     CascadeShadowConfigBuilder, DirectionalLightShadowMap, EnvironmentMapLight, NotShadowCaster,
@@ -18,13 +17,12 @@ use bevy::light::{
 use bevy::mesh::{Indices, PrimitiveTopology};
 use bevy::pbr::ScreenSpaceTransmission;
 use bevy::prelude::*;
-use bevy::render::render_resource::{BlendState, Extent3d, TextureFormat};
+use bevy::render::render_resource::{Extent3d, TextureFormat};
 use bevy::render::renderer::RenderAdapterInfo;
 use bevy::window::WindowRef;
 use bevy_egui::input::EguiWantsInput;
 use bevy_egui::{
-    EguiContexts, EguiGlobalSettings, EguiPrimaryContextPass, EguiTextureHandle,
-    PrimaryEguiContext, egui,
+    EguiContexts, EguiGlobalSettings, EguiPrimaryContextPass, EguiTextureHandle, egui,
 };
 use nervi_build::Gridshell;
 use nervi_build::parts::PartMesh;
@@ -361,22 +359,7 @@ fn spawn_site(
     ));
     // egui on its own camera over the 3D one, so that it can draw the low-resolution image
     // over the window (see [`LowResolution`]).
-    egui_settings.auto_create_primary_context = false;
-    commands.spawn((
-        PrimaryEguiContext,
-        Camera2d,
-        Msaa::Off,
-        RenderLayers::none(),
-        Camera {
-            order: 1,
-            output_mode: CameraOutputMode::Write {
-                blend_state: Some(BlendState::ALPHA_BLENDING),
-                clear_color: ClearColorConfig::None,
-            },
-            clear_color: ClearColorConfig::Custom(Color::NONE),
-            ..default()
-        },
-    ));
+    crate::viewport::spawn_egui_overlay(&mut commands, &mut egui_settings);
     let image = images.add(Image::new_target_texture(
         1,
         1,
