@@ -120,15 +120,11 @@ fn pipeline(name: &str, edge: &str) -> serde_json::Value {
 
 /// The thesis workflow on the three bundled roofs: every post-optimized quad mesh meets the
 /// criteria of §4.5 (max planarity < 2 %, mean equilibrium < 1 %) within 10 steps, and the
-/// two roofs whose alignment converges end below 2° mean misalignment in 20 iterations.
-/// (The free-edge roof ends at ~8° after 20 iterations, ~6° after 40: a known gap.)
+/// three end below 2° mean misalignment in 20 iterations (the free-edge roof stalled at ~8°
+/// before the alignment's tangential rows).
 #[test]
 fn pipeline_meets_the_thesis_criteria_on_the_bundled_roofs() {
-    for (name, aligned) in [
-        ("elliptic_dome", true),
-        ("free_edge", false),
-        ("bulb", true),
-    ] {
+    for name in ["elliptic_dome", "free_edge", "bulb"] {
         let r = pipeline(name, "1.2");
         let align = &r["align"]["metrics"];
         let mean = align["alignment_mean_deg"].as_f64().unwrap();
@@ -151,9 +147,7 @@ fn pipeline_meets_the_thesis_criteria_on_the_bundled_roofs() {
             align["equilibrium_mean_pct"].as_f64().unwrap() < 1.0,
             "{name}"
         );
-        if aligned {
-            assert!(mean < 2.0, "{name}: {mean}° mean misalignment");
-        }
+        assert!(mean < 2.0, "{name}: {mean}° mean misalignment");
         let met = post["criteria_met_at_step"].as_u64();
         assert!(met.is_some_and(|k| k <= 10), "{name}: {post}");
         assert_eq!(r["criteria_met"], true);

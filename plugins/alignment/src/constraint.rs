@@ -39,11 +39,18 @@ const AIRY: &str = "alignment_airy";
 #[require(ShapeOperator)]
 pub struct Alignment {
     pub weight: f64,
+    /// Keeps unsupported vertices on the normal line through their start (weight of the two
+    /// tangential rows per vertex, relative to the term's): closeness measures the distance to
+    /// the tangent plane only, so without it the vertices may slide along the surface.
+    pub tangential_weight: f64,
 }
 
 impl Default for Alignment {
     fn default() -> Self {
-        Self { weight: 1.0 }
+        Self {
+            weight: 1.0,
+            tangential_weight: 1.0,
+        }
     }
 }
 
@@ -73,6 +80,7 @@ impl Constraint for Alignment {
     const NAME: &'static str = "alignment";
     const DESCRIPTION: &'static str = "principal stress and principal curvature directions agree \
          (thesis ch. 4); with equilibrium, on triangle meshes";
+    const SCENE_KEYS: &'static [&'static str] = &["tangential_weight"];
     const METRICS: &'static [&'static str] = &[
         "alignment_mean_deg",
         "alignment_p95_deg",
@@ -87,6 +95,32 @@ impl Constraint for Alignment {
 
     fn set_weight(&mut self, weight: f64) {
         self.weight = weight;
+    }
+
+    fn from_scene(weight: f64, table: Option<&serde_json::Value>) -> Result<Self, String> {
+        #[derive(serde::Deserialize, Default)]
+        #[serde(deny_unknown_fields)]
+        struct Table {
+            tangential_weight: Option<f64>,
+        }
+        let t: Table = nervi_core::solver::parse_scene_table(Self::NAME, table)?;
+        let mut term = Self {
+            weight,
+            ..Self::default()
+        };
+        if let Some(v) = t.tangential_weight {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!(
+                    "[alignment] tangential_weight = {v}: must be finite and ≥ 0"
+                ));
+            }
+            term.tangential_weight = v;
+        }
+        Ok(term)
+    }
+
+    fn scene_table(&self) -> Option<serde_json::Value> {
+        Some(serde_json::json!({ "tangential_weight": self.tangential_weight }))
     }
 
     fn variables(&self, design: &DesignRef, layout: &mut LayoutBuilder) {
@@ -325,6 +359,29 @@ impl Constraint for Alignment {
                 (a1.x * b[0] + a1.y * b[1]) * inv,
             );
         });
+
+        // Unsupported vertices on the normal line through their start: closeness sees only
+        // the distance to the tangent plane, and the stress estimate of a chiral triangulation
+        // (the disk's diagonals all turn one way) is rotated, so without these rows vertices
+        // slide along the surface to "align" (the paraboloid dome moved 4.2 % of its span).
+        if self.tangential_weight > 0.0 {
+            let supports = design.supports();
+            let c = self.tangential_weight.sqrt() / design.length_scale;
+            out.par_fill(mesh.n_vertices(), |v, out| {
+                if supports.is_some_and(|s| s.is_supported(v)) {
+                    return;
+                }
+                let n = mesh.vertex_normal(design.initial, v);
+                let t1 = n.any_orthonormal_vector();
+                let t2 = n.cross(t1);
+                let cols = x.position_cols(v);
+                let moved = x.position(v) - design.initial[v];
+                for q in [t1, t2] {
+                    let (entries, value) = nervi_core::solver::entries::along(cols, q, moved, c);
+                    out.push(&entries, value);
+                }
+            });
+        }
     }
 
     fn metrics(&self, design: &DesignRef, x: &Vars, out: &mut Metrics) {

@@ -92,21 +92,37 @@ fn principal_stress_directions_by_hand() {
 /// A rotationally symmetric membrane in equilibrium is aligned already (radial and hoop
 /// directions both ways). The paraboloid of revolution is first brought into equilibrium under
 /// its area load (form-finding moves it by ~9 % of the span: it is not funicular for that
-/// load); the alignment then ends below 2° in equilibrium.
+/// load); the alignment then ends below 2° in equilibrium, and no vertex moves by more than
+/// 1 % of the span (the criterion).
 ///
-/// The surface barely moves: every vertex stays within 1 % of the span of the equilibrium
-/// surface (closeness). Known gap against the vertex measure: on this disk mesh the
-/// form-found shape still measures ~6° (its chiral diagonals carry a rotated stress tensor),
-/// and the vertices slide *along* the surface by up to ~5.5 % of the span to fix it
-/// (`max_displacement_pct_of_span`), asserted only against the form-finding's own ~9 %.
+/// On this disk mesh (every quad's diagonal turns the same way) the form-found shape measures
+/// ~14° after a first step without the tangential rows: the chiral diagonals carry a rotated
+/// stress tensor, and the vertices then slide along the surface by ~4 % of the span to fix it.
+/// The rows that keep unsupported vertices on their normal lines (`tangential_weight`, 1 by
+/// default) make the force densities and the normal offsets do the work instead.
 #[test]
 fn an_aligned_dome_barely_moves() {
-    let data = disk_dome(8, |x, y| 4.0 * (1.0 - (x * x + y * y) / 100.0));
-    let mut app = app();
-    let e = spawn(&mut app, data);
-    app.world_mut().entity_mut(e).remove::<Alignment>();
+    let form_found = || {
+        let data = disk_dome(8, |x, y| 4.0 * (1.0 - (x * x + y * y) / 100.0));
+        let mut app = app();
+        let e = spawn(&mut app, data);
+        app.world_mut().entity_mut(e).remove::<Alignment>();
+        solve(app.world_mut(), e, 20, |_, _| {}).unwrap();
+        assert!(metric(&app, e, "equilibrium_mean_pct") < 0.01);
+        (app, e)
+    };
+    // Without the tangential rows the vertices slide (the gap this test used to report).
+    let (mut app, e) = form_found();
+    let sliding = Alignment {
+        tangential_weight: 0.0,
+        ..Default::default()
+    };
+    app.world_mut().entity_mut(e).insert(sliding);
     solve(app.world_mut(), e, 20, |_, _| {}).unwrap();
-    assert!(metric(&app, e, "equilibrium_mean_pct") < 0.01);
+    let slid = metric(&app, e, "max_displacement_pct_of_span");
+    assert!(slid > 3.0, "without tangential rows: {slid} %");
+
+    let (mut app, e) = form_found();
     app.world_mut().entity_mut(e).insert(Alignment::default());
     let mut before = None;
     let stats = solve(app.world_mut(), e, 20, |_, m| {
@@ -131,7 +147,10 @@ fn an_aligned_dome_barely_moves() {
         off_surface_pct < 1.0,
         "{off_surface_pct} % of the span off the surface"
     );
-    assert!(moved < 7.0, "moved {moved} % of the span");
+    assert!(
+        moved < 1.0,
+        "moved {moved} % of the span (without tangential rows {slid} %)"
+    );
     assert!(mean < 2.0, "mean misalignment {mean}°");
     assert!(metric(&app, e, "equilibrium_mean_pct") < 1.0);
 }
@@ -219,4 +238,21 @@ fn alignment_without_equilibrium_is_refused() {
         Err(SolveError::BadInput(m)) => assert!(m.contains("needs `equilibrium`"), "{m}"),
         other => panic!("{other:?}"),
     }
+}
+
+#[test]
+fn the_scene_table_sets_the_tangential_weight_and_refuses_bad_values() {
+    let t = serde_json::json!({ "tangential_weight": 4.0 });
+    let a = Alignment::from_scene(2.0, Some(&t)).unwrap();
+    assert_eq!((a.weight, a.tangential_weight), (2.0, 4.0));
+    assert_eq!(a.scene_table(), Some(t));
+    assert_eq!(
+        Alignment::from_scene(1.0, None).unwrap(),
+        Alignment::default()
+    );
+    let bad = serde_json::json!({ "tangential_weight": -1.0 });
+    let err = Alignment::from_scene(1.0, Some(&bad)).unwrap_err();
+    assert!(err.contains("[alignment] tangential_weight = -1"), "{err}");
+    let unknown = serde_json::json!({ "tangent": 1.0 });
+    assert!(Alignment::from_scene(1.0, Some(&unknown)).is_err());
 }

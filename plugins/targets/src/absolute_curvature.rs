@@ -334,10 +334,8 @@ impl Constraint for AbsoluteCurvature {
                 let cols = x.position_cols(v);
                 let moved = x.position(v) - design.initial[v];
                 for q in vw.q {
-                    out.push(
-                        &[(cols[0], c * q.x), (cols[1], c * q.y), (cols[2], c * q.z)],
-                        c * q.dot(moved),
-                    );
+                    let (entries, value) = nervi_core::solver::entries::along(cols, q, moved, c);
+                    out.push(&entries, value);
                 }
             });
         }

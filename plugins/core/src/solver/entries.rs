@@ -8,6 +8,14 @@ pub fn vec3(cols: [usize; 3], g: DVec3) -> [(usize, f64); 3] {
     [(cols[0], g.x), (cols[1], g.y), (cols[2], g.z)]
 }
 
+/// The row c·q·(v − v₀) = 0 that holds a vertex's motion along the unit direction `q`
+/// (`moved` = v − v₀, `cols` v's columns): the tangential rows of the targets that keep
+/// vertices on the normal line through their start. Returns (entries, value).
+#[inline]
+pub fn along(cols: [usize; 3], q: DVec3, moved: DVec3, c: f64) -> ([(usize, f64); 3], f64) {
+    (vec3(cols, c * q), c * q.dot(moved))
+}
+
 /// Entries of ∂(g·(a − b))/∂(a, b) for 3-vector unknowns a, b.
 #[inline]
 pub fn difference(a: [usize; 3], b: [usize; 3], g: DVec3) -> [(usize, f64); 6] {
