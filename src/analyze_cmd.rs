@@ -175,8 +175,18 @@ pub fn spawn_solved(
             return Err(format!("{}: --solve needs constraints", scene.name));
         }
         let n = iterations.unwrap_or(scene.settings.max_iterations);
-        nervi_core::solver::solve(world, e, n, |_, _| {})
-            .map_err(|e| format!("solver failed: {e}"))?;
+        // On a terminal only (indicatif hides itself otherwise).
+        let bar = indicatif::ProgressBar::new(n as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("solving {bar:30} {pos}/{len} steps  {msg}")
+                .map_err(|e| e.to_string())?,
+        );
+        let solved = nervi_core::solver::solve(world, e, n, |r, _| {
+            bar.set_position(r.iteration as u64);
+            bar.set_message(format!("merit {:.3e}", r.merit));
+        });
+        bar.finish_and_clear();
+        solved.map_err(|e| format!("solver failed: {e}"))?;
     }
     Ok((app, e))
 }
