@@ -97,17 +97,29 @@ struct Sun;
 /// Frame times (s) after every pipeline was compiled, the quality and the adapter: shared
 /// with [`super::run_walkthrough`], which reads them after the app has run.
 #[derive(Resource, Default, Clone)]
-pub(super) struct FrameLog(Arc<Mutex<(Vec<f32>, Quality, String)>>);
+pub(super) struct FrameLog(Arc<Mutex<Frames>>);
+
+#[derive(Default)]
+struct Frames {
+    seconds: Vec<f32>,
+    quality: Quality,
+    adapter: String,
+}
 
 impl FrameLog {
-    fn lock(&self) -> std::sync::MutexGuard<'_, (Vec<f32>, Quality, String)> {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Frames> {
         self.0.lock().unwrap_or_else(|p| p.into_inner())
     }
 
     /// The run's frame statistics.
     pub(super) fn stats(&self) -> WalkStats {
         let log = self.lock();
-        let mut ms: Vec<f64> = log.0.iter().skip(1).map(|&s| 1e3 * s as f64).collect();
+        let mut ms: Vec<f64> = log
+            .seconds
+            .iter()
+            .skip(1)
+            .map(|&s| 1e3 * s as f64)
+            .collect();
         ms.sort_by(f64::total_cmp);
         let at = |q: f64| {
             if ms.is_empty() {
@@ -117,8 +129,8 @@ impl FrameLog {
             }
         };
         WalkStats {
-            quality: log.1,
-            adapter: log.2.clone(),
+            quality: log.quality,
+            adapter: log.adapter.clone(),
             frames: ms.len(),
             median_frame_ms: at(0.5),
             p90_frame_ms: at(0.9),
@@ -632,11 +644,11 @@ fn record_frame(
 ) {
     let mut log = log.lock();
     if ready.is_none_or(|r| r.is_ready()) {
-        log.0.push(time.delta_secs());
+        log.seconds.push(time.delta_secs());
     }
-    log.1 = walk.quality;
-    if log.2.is_empty() {
-        log.2.clone_from(&walk.adapter);
+    log.quality = walk.quality;
+    if log.adapter.is_empty() {
+        log.adapter.clone_from(&walk.adapter);
     }
 }
 
@@ -679,7 +691,7 @@ fn hud(
             ui.label(mode);
             ui.label("O orbit ↔ walk · Z zebra view of the glass · Q quality");
             let log = log.lock();
-            let recent = &log.0[log.0.len().saturating_sub(60)..];
+            let recent = &log.seconds[log.seconds.len().saturating_sub(60)..];
             let fps = if recent.is_empty() {
                 0.0
             } else {
