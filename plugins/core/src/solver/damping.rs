@@ -7,10 +7,18 @@
 //! factorization. The update is Nielsen's (1999): after an accepted step with gain ratio
 //! ρ = actual / predicted decrease, ε² ← ε²·max(⅓, 1 − (2ρ − 1)³) (a step that did what the model
 //! promised lowers ε quickly, a poor one keeps it); after a rejection ε² ← ν·ε² with ν doubling
-//! on consecutive rejections. ε never goes below the user's setting.
+//! on consecutive rejections, or ε² times the trial's merit ratio itself after a blow-up (a
+//! trial above [`BLOW_UP`] times the start). ε never goes below the user's setting.
 
 /// Accept a trial when its actual merit decrease is at least this fraction of the predicted one.
 pub const SUFFICIENT_DECREASE: f64 = 0.1;
+/// A trial whose merit is this many times the step's start is a blow-up: the quadratic model
+/// is useless that far out, and ε² grows by the ratio itself instead of ν (a first IRLS
+/// step of the curvature target lands at 230 × its merit, and doubling took five
+/// factorizations to get back to a step the model describes).
+pub const BLOW_UP: f64 = 10.0;
+/// The most ε² grows by at once after a blow-up.
+const MAX_BLOW_UP_GROWTH: f64 = 1e4;
 /// ε at which a step that still does not decrease the merit means "no more improvement".
 pub const MAX_EPSILON: f64 = 1e6;
 
@@ -63,12 +71,18 @@ impl Damping {
         self.nu = 2.0;
     }
 
-    /// After a rejected trial. Returns the increase of ε² (to add on the matrix diagonal).
-    pub fn reject(&mut self) -> f64 {
+    /// After a rejected trial whose merit was `merit_ratio` times the step's start. Returns
+    /// the increase of ε² (to add on the matrix diagonal).
+    pub fn reject(&mut self, merit_ratio: f64) -> f64 {
         let old = self.eps2;
         // From a tiny user ε the first raises would not change the step at all.
         let floor = 1e-8;
-        self.eps2 = (self.eps2 * self.nu)
+        let growth = if merit_ratio.is_finite() && merit_ratio > BLOW_UP {
+            merit_ratio.min(MAX_BLOW_UP_GROWTH).max(self.nu)
+        } else {
+            self.nu
+        };
+        self.eps2 = (self.eps2 * growth)
             .max(floor)
             .min(MAX_EPSILON * MAX_EPSILON);
         self.nu = (2.0 * self.nu).min(64.0);
@@ -108,8 +122,8 @@ mod tests {
         d.set_base(1e-3);
         assert_eq!(d.epsilon(), 1e-3);
         let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b;
-        let r1 = d.reject(); // ε² × 2
-        let r2 = d.reject(); // then × 4
+        let r1 = d.reject(1.0); // ε² × 2
+        let r2 = d.reject(1.0); // then × 4
         assert!(close(d.epsilon2(), 8e-6), "{}", d.epsilon2());
         assert!(close(r1, 1e-6) && close(r2, 6e-6), "{r1} {r2}");
         d.accept(1.0); // the model was exact: ε² / 3
@@ -119,7 +133,7 @@ mod tests {
         }
         assert_eq!(d.epsilon2(), 1e-6, "never below the setting");
         // A step that barely decreased the merit (ρ → 0) doubles ε²; ρ = ½ keeps it.
-        d.reject();
+        d.reject(1.0);
         let before = d.epsilon2();
         d.accept(0.0);
         assert!(close(d.epsilon2(), 2.0 * before));
@@ -128,7 +142,7 @@ mod tests {
         // From a tiny setting the first raise jumps to a floor that changes the step.
         let mut tiny = Damping::default();
         tiny.set_base(1e-9);
-        tiny.reject();
+        tiny.reject(1.0);
         assert!(close(tiny.epsilon2(), 1e-8));
         let mut d2 = d.clone();
         d2.set_base(1e-2);
@@ -136,11 +150,42 @@ mod tests {
     }
 
     #[test]
+    fn a_blow_up_raises_epsilon_by_the_merit_ratio() {
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b;
+        let mut d = Damping::default();
+        d.set_base(1e-3);
+        // 230 × the start (the curvature target's first trial): ε² × 230 at once.
+        d.reject(230.0);
+        assert!(close(d.epsilon2(), 230e-6), "{}", d.epsilon2());
+        // A mild rejection still grows by ν, which kept doubling (2 → 4).
+        d.reject(3.0);
+        assert!(close(d.epsilon2(), 920e-6), "{}", d.epsilon2());
+        // Never less than ν, at most 1e4 at once; an infinite merit is an ordinary rejection.
+        let mut e = Damping::default();
+        e.set_base(1e-3);
+        e.reject(11.0);
+        e.reject(11.0);
+        e.reject(11.0);
+        e.reject(11.0); // ν = 16 by now: ε² × 11 × 11 × 11 × 16
+        assert!(
+            close(e.epsilon2(), 1e-6 * 11.0 * 11.0 * 11.0 * 16.0),
+            "{}",
+            e.epsilon2()
+        );
+        let mut f = Damping::default();
+        f.set_base(1e-3);
+        f.reject(1e9);
+        assert!(close(f.epsilon2(), 1e-2), "{}", f.epsilon2());
+        f.reject(f64::INFINITY);
+        assert!(close(f.epsilon2(), 4e-2), "{}", f.epsilon2());
+    }
+
+    #[test]
     fn epsilon_is_bounded() {
         let mut d = Damping::default();
         d.set_base(1.0);
         for _ in 0..100 {
-            d.reject();
+            d.reject(1.0);
         }
         assert!(d.exhausted());
         assert!(d.epsilon() <= MAX_EPSILON * (1.0 + 1e-12));

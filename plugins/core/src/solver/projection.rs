@@ -579,7 +579,9 @@ impl GuidedProjection {
             if self.damping.exhausted() {
                 break;
             }
-            let add = self.damping.reject();
+            let add = self
+                .damping
+                .reject(merit / start.merit.max(f64::MIN_POSITIVE));
             sys.add_to_diagonal(add);
         }
         let rejected = trials.iter().filter(|t| !t.accepted).count();
