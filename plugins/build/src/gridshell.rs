@@ -107,6 +107,7 @@ pub struct Gridshell {
     pub floor_z: f64,
     pub steel_mass_kg: f64,
     pub glass_area_m2: f64,
+    pub glass_thickness_m: f64,
     pub glass_mass_kg: f64,
 }
 
@@ -365,6 +366,7 @@ pub fn build(
         },
         steel_mass_kg: density * (member_volume + cap_volume),
         glass_area_m2: glass_area,
+        glass_thickness_m: s.glass_thickness_m,
         glass_mass_kg: s.glass_density * s.glass_thickness_m * glass_area,
     })
 }
@@ -476,6 +478,7 @@ mod tests {
             "{lo} {hi}"
         );
         assert_eq!(gs.supports, 4);
+        assert_eq!(gs.glass_thickness_m, 0.024);
         // The floor: half the 0.4 m plinth depth below the supported nodes' 60 mm underside.
         assert!((gs.floor_z - (-0.06 - 0.2)).abs() < 1e-12, "{}", gs.floor_z);
         let plinth_z = gs.support_mesh.positions.iter().map(|q| q[2]);

@@ -75,14 +75,7 @@ pub fn run_walkthrough(model: WalkModel, config: WalkConfig) -> Result<WalkStats
     let title = format!("Nervi walkthrough — {}", model.label);
     let (w, h) = config.window_size;
     let mut app = crate::window_app(title, config.window_size);
-    app.add_plugins(scene::WalkPlugin {
-        model,
-        site,
-        start: config.start,
-        quality: config.quality,
-        zebra: config.zebra,
-        aspect: w as f32 / h.max(1) as f32,
-    });
+    scene::add_to(&mut app, model, site, &config, w as f32 / h.max(1) as f32);
     let capture = config.screenshot.map(|(path, frames)| {
         crate::screenshot::add_to(
             &mut app,

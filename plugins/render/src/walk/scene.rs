@@ -3,7 +3,7 @@
 
 use super::controller::{MoveInput, Site, Walker, turn};
 use super::sky::sky_cubemap;
-use super::{Quality, WalkModel, WalkStart, WalkStats};
+use super::{Quality, WalkConfig, WalkModel, WalkStart, WalkStats};
 use crate::camera::OrbitCamera;
 use crate::screenshot::PipelinesReady;
 use crate::zebra::ZebraMaterial;
@@ -38,15 +38,6 @@ const SUN_LUX: f32 = 4_000.0;
 const SKY_BRIGHTNESS: f32 = 800.0;
 /// Vertical field of view walking: wider than the orbit's, as eyes take in a room.
 const WALK_FOV_Y: f32 = 65.0 * std::f32::consts::PI / 180.0;
-
-pub(super) struct WalkPlugin {
-    pub model: WalkModel,
-    pub site: Site,
-    pub start: WalkStart,
-    pub quality: Quality,
-    pub zebra: bool,
-    pub aspect: f32,
-}
 
 /// First person or the presentation orbit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -138,45 +129,52 @@ impl FrameLog {
     }
 }
 
-impl Plugin for WalkPlugin {
-    fn build(&self, app: &mut App) {
-        let start = match self.start {
-            WalkStart::Inside | WalkStart::Outside => Mode::FirstPerson,
-            WalkStart::Orbit => Mode::Orbit,
-        };
-        let walker = match self.start {
-            WalkStart::Outside => self.site.outside(self.aspect),
-            _ => self.site.inside(),
-        };
-        app.add_plugins(crate::zebra::ZebraPlugin)
-            .insert_resource(Walk {
-                label: self.model.label.clone(),
-                report: self.model.report.clone(),
-                site: self.site.clone(),
-                mode: start,
-                quality: self.quality,
-                adapter: String::new(),
-                zebra: self.zebra,
-                drawn: None,
-                parts: Some(self.model.gridshell.clone()),
-            })
-            .insert_resource(StartPose(walker, self.site.presentation(self.aspect)))
-            .insert_resource(ClearColor(Color::srgb(0.78, 0.86, 0.95)))
-            .add_systems(Startup, (spawn_parts, spawn_site))
-            .add_systems(EguiPrimaryContextPass, hud)
-            .add_systems(
-                Update,
-                (
-                    resolve_quality,
-                    keys,
-                    move_camera,
-                    apply_quality,
-                    size_low_resolution,
-                    record_frame,
-                )
-                    .chain(),
-            );
-    }
+/// The walkthrough's resources and systems, taking over `model` (its part meshes go to the
+/// GPU at start-up and are not kept twice).
+pub(super) fn add_to(
+    app: &mut App,
+    model: WalkModel,
+    site: Site,
+    config: &WalkConfig,
+    aspect: f32,
+) {
+    let mode = match config.start {
+        WalkStart::Inside | WalkStart::Outside => Mode::FirstPerson,
+        WalkStart::Orbit => Mode::Orbit,
+    };
+    let walker = match config.start {
+        WalkStart::Outside => site.outside(aspect),
+        _ => site.inside(),
+    };
+    let orbit = site.presentation(aspect);
+    app.add_plugins(crate::zebra::ZebraPlugin)
+        .insert_resource(Walk {
+            label: model.label,
+            report: model.report,
+            site,
+            mode,
+            quality: config.quality,
+            adapter: String::new(),
+            zebra: config.zebra,
+            drawn: None,
+            parts: Some(model.gridshell),
+        })
+        .insert_resource(StartPose(walker, orbit))
+        .insert_resource(ClearColor(Color::srgb(0.78, 0.86, 0.95)))
+        .add_systems(Startup, (spawn_parts, spawn_site))
+        .add_systems(EguiPrimaryContextPass, hud)
+        .add_systems(
+            Update,
+            (
+                resolve_quality,
+                keys,
+                move_camera,
+                apply_quality,
+                size_low_resolution,
+                record_frame,
+            )
+                .chain(),
+        );
 }
 
 #[derive(Resource)]
@@ -210,14 +208,14 @@ pub(super) fn site_of(g: &Gridshell, nodes: &[DVec3]) -> Result<Site, String> {
     })
 }
 
-fn part_mesh(part: &PartMesh) -> Mesh {
+fn part_mesh(part: PartMesh) -> Mesh {
     Mesh::new(
         PrimitiveTopology::TriangleList,
         RenderAssetUsages::default(),
     )
-    .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, part.positions.clone())
-    .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, part.normals.clone())
-    .with_inserted_indices(Indices::U32(part.indices.clone()))
+    .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, part.positions)
+    .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, part.normals)
+    .with_inserted_indices(Indices::U32(part.indices))
 }
 
 /// The gridshell's parts with their materials.
@@ -228,7 +226,14 @@ fn spawn_parts(
     mut materials: ResMut<Assets<StandardMaterial>>,
     mut zebra_materials: ResMut<Assets<ZebraMaterial>>,
 ) {
-    let g = walk.parts.take().expect("the model is set up once");
+    let Gridshell {
+        member_mesh,
+        node_mesh,
+        support_mesh,
+        panel_mesh,
+        glass_thickness_m,
+        ..
+    } = walk.parts.take().expect("the model is set up once");
     // Steel: dark grey, metallic; the caps like the members. Concrete: rough, light.
     let steel = materials.add(StandardMaterial {
         base_color: Color::srgb(0.32, 0.33, 0.35),
@@ -246,7 +251,7 @@ fn spawn_parts(
     let transmissive = materials.add(StandardMaterial {
         base_color: Color::srgb(0.93, 0.98, 0.96),
         specular_transmission: 0.92,
-        thickness: 0.024,
+        thickness: glass_thickness_m as f32,
         ior: 1.5,
         attenuation_color: Color::srgb(0.80, 0.95, 0.90),
         attenuation_distance: 0.3,
@@ -266,9 +271,9 @@ fn spawn_parts(
         ..default()
     });
     for (part, material) in [
-        (&g.member_mesh, &steel),
-        (&g.node_mesh, &steel),
-        (&g.support_mesh, &concrete),
+        (member_mesh, &steel),
+        (node_mesh, &steel),
+        (support_mesh, &concrete),
     ] {
         if part.n_triangles() > 0 {
             commands.spawn((
@@ -277,8 +282,8 @@ fn spawn_parts(
             ));
         }
     }
-    if g.panel_mesh.n_triangles() > 0 {
-        let panels = meshes.add(part_mesh(&g.panel_mesh));
+    if panel_mesh.n_triangles() > 0 {
+        let panels = meshes.add(part_mesh(panel_mesh));
         // Glass throws almost no shadow; the steel grid's shadow is the one to see.
         commands.spawn((
             Glass,
