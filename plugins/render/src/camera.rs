@@ -92,6 +92,17 @@ impl OrbitCamera {
         self.focus += metres_per_pixel * (-delta.x * *t.right() + delta.y * *t.up());
     }
 
+    /// Zoom by this frame's wheel motion (lines, or pixels as 40 to a line).
+    pub fn zoom_by_wheel(&mut self, scroll: &AccumulatedMouseScroll) {
+        let steps = match scroll.unit {
+            MouseScrollUnit::Line => scroll.delta.y,
+            MouseScrollUnit::Pixel => scroll.delta.y / 40.0,
+        };
+        if steps != 0.0 {
+            self.zoom(steps);
+        }
+    }
+
     /// Zoom by wheel steps (positive: closer); never through the focus.
     pub fn zoom(&mut self, steps: f32) {
         self.distance = (self.distance * 0.88f32.powf(steps)).clamp(1e-3, 1e7);
@@ -130,13 +141,7 @@ pub(crate) fn camera_controls(
     };
     let height = windows.iter().next().map(|w| w.height()).unwrap_or(800.0);
     if !capture.over_ui {
-        let steps = match scroll.unit {
-            MouseScrollUnit::Line => scroll.delta.y,
-            MouseScrollUnit::Pixel => scroll.delta.y / 40.0,
-        };
-        if steps != 0.0 {
-            orbit.zoom(steps);
-        }
+        orbit.zoom_by_wheel(&scroll);
     }
     if motion.delta == Vec2::ZERO || capture.over_ui {
         return;

@@ -9,7 +9,7 @@ use crate::screenshot::PipelinesReady;
 use crate::zebra::ZebraMaterial;
 use bevy::asset::RenderAssetUsages;
 use bevy::camera::{ImageRenderTarget, RenderTarget};
-use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll, MouseScrollUnit};
+use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
 use bevy::light::{
     CascadeShadowConfigBuilder, DirectionalLightShadowMap, EnvironmentMapLight, NotShadowCaster,
     Skybox,
@@ -54,7 +54,6 @@ struct Walk {
     mode: Mode,
     /// `Low` or `High` once resolved (`Auto` until the adapter is known).
     quality: Quality,
-    adapter: String,
     zebra: bool,
     drawn: Option<(Quality, bool)>,
     parts: Option<Gridshell>,
@@ -154,7 +153,6 @@ pub(super) fn add_to(
             site,
             mode,
             quality: config.quality,
-            adapter: String::new(),
             zebra: config.zebra,
             drawn: None,
             parts: Some(model.gridshell),
@@ -436,12 +434,17 @@ fn cascades(quality: Quality, site: &Site) -> bevy::light::CascadeShadowConfig {
 }
 
 /// `Auto` becomes `Low` on a CPU adapter (llvmpipe, SwiftShader, …), else `High`.
-fn resolve_quality(mut walk: ResMut<Walk>, adapter: Option<Res<RenderAdapterInfo>>) {
+fn resolve_quality(
+    mut walk: ResMut<Walk>,
+    log: Res<FrameLog>,
+    adapter: Option<Res<RenderAdapterInfo>>,
+) {
     let Some(info) = adapter else {
         return;
     };
-    if walk.adapter.is_empty() {
-        walk.adapter = format!("{} ({:?})", info.name, info.device_type);
+    let mut log = log.lock();
+    if log.adapter.is_empty() {
+        log.adapter = format!("{} ({:?})", info.name, info.device_type);
     }
     if walk.quality == Quality::Auto {
         walk.quality = if is_software(&info.name, &format!("{:?}", info.device_type)) {
@@ -562,13 +565,7 @@ fn move_camera(
                 turn(&mut orbit, dt);
             }
             if !over_ui {
-                let steps = match scroll.unit {
-                    MouseScrollUnit::Line => scroll.delta.y,
-                    MouseScrollUnit::Pixel => scroll.delta.y / 40.0,
-                };
-                if steps != 0.0 {
-                    orbit.zoom(steps);
-                }
+                orbit.zoom_by_wheel(&scroll);
             }
             *transform = orbit.transform();
         }
@@ -652,9 +649,6 @@ fn record_frame(
         log.seconds.push(time.delta_secs());
     }
     log.quality = walk.quality;
-    if log.adapter.is_empty() {
-        log.adapter.clone_from(&walk.adapter);
-    }
 }
 
 fn hud(
@@ -704,7 +698,7 @@ fn hud(
             };
             ui.label(format!(
                 "quality {:?} · {fps:.0} fps · {}",
-                walk.quality, walk.adapter
+                walk.quality, log.adapter
             ));
             ui.separator();
             for line in &walk.report {
@@ -748,7 +742,6 @@ mod tests {
             },
             mode: Mode::FirstPerson,
             quality: Quality::Auto,
-            adapter: String::new(),
             zebra: false,
             drawn: None,
             parts: None,
