@@ -175,12 +175,7 @@ pub fn spawn_solved(
             return Err(format!("{}: --solve needs constraints", scene.name));
         }
         let n = iterations.unwrap_or(scene.settings.max_iterations);
-        // On a terminal only (indicatif hides itself otherwise).
-        let bar = indicatif::ProgressBar::new(n as u64);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("solving {bar:30} {pos}/{len} steps  {msg}")
-                .map_err(|e| e.to_string())?,
-        );
+        let bar = crate::report::step_bar(n, "solving ")?;
         let solved = nervi_core::solver::solve(world, e, n, |r, _| {
             bar.set_position(r.iteration as u64);
             bar.set_message(format!("merit {:.3e}", r.merit));

@@ -4,7 +4,6 @@
 mod view_cmd;
 
 use clap::{Parser, Subcommand};
-use indicatif::{ProgressBar, ProgressStyle};
 use nervi::bench::{GpBench, run_gp};
 use nervi::report::{
     forces_csv, history_json, infeasibility_report, metrics_table, reactions_csv, residuals_csv,
@@ -447,11 +446,7 @@ fn solve(
     let mut app = nervi::headless_app();
     let world = app.world_mut();
     let e = scene.spawn(world);
-    let bar = ProgressBar::new(max_iterations as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} steps  {msg}")
-            .map_err(|e| e.to_string())?,
-    );
+    let bar = nervi::report::step_bar(max_iterations, "")?;
     let start = Instant::now();
     let mut per_step = Vec::new();
     let result = nervi_core::solver::solve(world, e, max_iterations, |r, m| {

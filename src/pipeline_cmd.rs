@@ -17,7 +17,6 @@
 use crate::report::metrics_table;
 use crate::scene::{LoadSpec, Scene, SceneFile, SupportSpec};
 use bevy_ecs::entity::Entity;
-use indicatif::{ProgressBar, ProgressStyle};
 use nervi_core::mesh::obj::write_obj;
 use nervi_core::mesh::{DVec3, MeshData};
 use nervi_core::prelude::*;
@@ -53,13 +52,7 @@ fn solve_stage(
     let mut app = crate::headless_app();
     let world = app.world_mut();
     let e = scene.spawn(world);
-    let bar = ProgressBar::new(iterations as u64);
-    bar.set_style(
-        ProgressStyle::with_template(&format!(
-            "{label:>8} {{bar:30}} {{pos}}/{{len}} steps  {{msg}}"
-        ))
-        .map_err(|e| e.to_string())?,
-    );
+    let bar = crate::report::step_bar(iterations, &format!("{label:>8} "))?;
     let start = Instant::now();
     let mut per_step = Vec::new();
     let result = nervi_core::solver::solve(world, e, iterations, |r, m| {

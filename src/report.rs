@@ -6,6 +6,15 @@ use nervi_equilibrium::EquilibriumOutputs;
 use serde_json::{Map, Value, json};
 use std::fmt::Write;
 
+/// A progress bar over `steps` solver steps, `label` before it (drawn on a terminal only:
+/// indicatif hides itself otherwise).
+pub fn step_bar(steps: usize, label: &str) -> Result<indicatif::ProgressBar, String> {
+    let bar = indicatif::ProgressBar::new(steps as u64);
+    let template = format!("{label}{{bar:30}} {{pos}}/{{len}} steps  {{msg}}");
+    bar.set_style(indicatif::ProgressStyle::with_template(&template).map_err(|e| e.to_string())?);
+    Ok(bar)
+}
+
 /// Mean equilibrium error at which the thesis calls a post-optimization successful (§4.5).
 pub const EQUILIBRIUM_TARGET_PCT: f64 = 1.0;
 
