@@ -497,6 +497,61 @@ pub fn run_export(grid: usize, mut line: impl FnMut(Value)) -> Result<(), String
     Ok(())
 }
 
+/// A bundled asset folder: the one of the checkout it runs in, else the one it was built in.
+pub fn assets_dir(relative: &str) -> Result<std::path::PathBuf, String> {
+    [
+        std::path::PathBuf::from(relative),
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(relative),
+    ]
+    .into_iter()
+    .find(|d| d.is_dir())
+    .ok_or_else(|| format!("{relative} not found: run from the Nervi checkout"))
+}
+
+/// `nervi bench gridshell`: one JSON line per bundled gridshell case (assets/gridshell): the
+/// optimization's size and seconds, both quad gridshells' criteria and steel volumes, the
+/// saving; then a summary.
+pub fn run_gridshell(post_iterations: usize, mut line: impl FnMut(Value)) -> Result<(), String> {
+    let dir = assets_dir("assets/gridshell")?;
+    let out = std::env::temp_dir().join(format!("nervi-bench-gridshell-{}", std::process::id()));
+    let mut total = 0.0;
+    let mut worst_saving = f64::INFINITY;
+    for name in crate::gridshell_cmd::CASES {
+        let case = crate::gridshell_cmd::read_case(&dir.join(format!("{name}.toml")))?;
+        let r = crate::gridshell_cmd::run(&case, &out.join(name), post_iterations)
+            .map_err(|e| format!("{name}: {e}"))?;
+        total += r["seconds"].as_f64().unwrap_or(0.0);
+        worst_saving = worst_saving.min(r["volume_saving_pct"].as_f64().unwrap_or(f64::NAN));
+        line(json!({
+            "case": name,
+            "vertices": r["triangulation"]["vertices"],
+            "variables": r["optimization"]["variables"],
+            "constraints": r["optimization"]["constraints"],
+            "optimization_seconds": r["optimization"]["seconds"],
+            "stress_integral_knm": r["optimization"]["stress_integral_knm"],
+            "optimized": {
+                "volume_m3": r["optimized"]["volume_m3"],
+                "planarity_max_pct": r["optimized"]["planarity_max_pct"],
+                "equilibrium_mean_pct": r["optimized"]["equilibrium_mean_pct"],
+                "criteria_met_at_step": r["optimized"]["criteria_met_at_step"],
+            },
+            "fair": {
+                "volume_m3": r["fair"]["volume_m3"],
+                "planarity_max_pct": r["fair"]["planarity_max_pct"],
+                "equilibrium_mean_pct": r["fair"]["equilibrium_mean_pct"],
+                "criteria_met_at_step": r["fair"]["criteria_met_at_step"],
+            },
+            "volume_saving_pct": r["volume_saving_pct"],
+            "seconds": r["seconds"],
+        }));
+    }
+    let _ = std::fs::remove_dir_all(&out);
+    line(
+        json!({"summary": true, "cases": crate::gridshell_cmd::CASES.len(), "worst_saving_pct": worst_saving, "total_seconds": total}),
+    );
+    Ok(())
+}
+
 /// The bundled Michell cases with their optima (derived in `nervi_targets::michell::tests`;
 /// `None`: no closed form claimed).
 pub const MICHELL_CASES: [(&str, Option<f64>); 5] = [
@@ -511,14 +566,7 @@ pub const MICHELL_CASES: [(&str, Option<f64>); 5] = [
 /// residual, sizes, seconds per step), then a summary with the total seconds.
 pub fn run_michell(edge: Option<f64>, mut line: impl FnMut(Value)) -> Result<(), String> {
     use nervi_targets::michell::run;
-    // From the checkout it runs in, else the one it was built in.
-    let dir = [
-        std::path::PathBuf::from("assets/michell"),
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/michell"),
-    ]
-    .into_iter()
-    .find(|d| d.is_dir())
-    .ok_or("assets/michell not found: run from the Nervi checkout")?;
+    let dir = assets_dir("assets/michell")?;
     let mut total = 0.0;
     for (name, optimum) in MICHELL_CASES {
         let case = crate::michell_cmd::read_case(&dir.join(format!("{name}.toml")), edge)?;

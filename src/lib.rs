@@ -5,6 +5,7 @@
 pub mod analyze_cmd;
 pub mod bench;
 pub mod export_cmd;
+pub mod gridshell_cmd;
 pub mod michell_cmd;
 pub mod pipeline_cmd;
 pub mod pipeline_plot;

@@ -92,6 +92,9 @@ enum Command {
     },
     /// Remesh a surface into quads along principal curvature (or a given) field.
     Remesh(nervi::remesh_cmd::RemeshArgs),
+    /// A material-minimizing gridshell (thesis §5.5–5.6) for a plan with boundary heights,
+    /// supports and loads, compared with a fairness-only surface through the same boundary.
+    Gridshell(nervi::gridshell_cmd::GridshellArgs),
     /// A volume-optimal 2D (Michell) truss for a polygon with boundary forces in equilibrium.
     Michell(nervi::michell_cmd::MichellArgs),
     /// Frame analysis of the gridshell: displacements, member forces, utilization (S235),
@@ -158,6 +161,13 @@ enum Bench {
         /// auto, amd or nested_dissection.
         #[arg(long, default_value = "auto")]
         ordering: String,
+    },
+    /// The material-minimizing gridshells of the bundled cases (assets/gridshell): the
+    /// optimization's seconds, both quad gridshells' steel volumes and the saving.
+    Gridshell {
+        /// Post-optimization steps per quad mesh.
+        #[arg(long, default_value_t = nervi::gridshell_cmd::POST_ITERATIONS)]
+        post_iterations: usize,
     },
     /// The 2D Michell trusses of the bundled cases (assets/michell): volumes against their
     /// optima and the seconds of each step.
@@ -297,6 +307,9 @@ fn run(cli: Cli) -> Result<(), String> {
             println!("{v}")
         }),
         Command::Bench {
+            what: Bench::Gridshell { post_iterations },
+        } => nervi::bench::run_gridshell(post_iterations, |v| println!("{v}")),
+        Command::Bench {
             what: Bench::Michell { edge },
         } => nervi::bench::run_michell(edge, |v| println!("{v}")),
         Command::Bench {
@@ -345,6 +358,7 @@ fn run(cli: Cli) -> Result<(), String> {
         ),
         Command::Remesh(args) => nervi::remesh_cmd::run(args),
         Command::Michell(args) => nervi::michell_cmd::run_cmd(args),
+        Command::Gridshell(args) => nervi::gridshell_cmd::run_cmd(args),
         Command::Analyze(args) => nervi::analyze_cmd::run(args),
     }
 }

@@ -44,7 +44,7 @@ pub struct AlignPipelineArgs {
 }
 
 /// One solve with a progress bar; the metrics after every step.
-fn solve_stage(
+pub fn solve_stage(
     label: &str,
     scene: &Scene,
     iterations: usize,
@@ -66,7 +66,7 @@ fn solve_stage(
 }
 
 /// The per-step values of `keys` as arrays, for the report.
-fn trace(per_step: &[Metrics], keys: &[&str]) -> Value {
+pub fn trace(per_step: &[Metrics], keys: &[&str]) -> Value {
     let mut o = serde_json::Map::new();
     for k in keys {
         o.insert(
@@ -77,7 +77,102 @@ fn trace(per_step: &[Metrics], keys: &[&str]) -> Value {
     Value::Object(o)
 }
 
-fn write_mesh(dir: &Path, name: &str, data: &MeshData) -> Result<PathBuf, String> {
+/// Names of one post-optimization's files.
+pub struct PostStage<'a> {
+    /// The scene's file stem and progress label.
+    pub name: &'a str,
+    /// The remeshed mesh's file in the output folder (already written).
+    pub mesh: &'a str,
+    /// The surface it stays close to (already written).
+    pub reference: &'a str,
+    /// The scene file's header comment.
+    pub about: String,
+}
+
+/// A solved post-optimization.
+pub struct PostOptimized {
+    pub app: bevy_app::App,
+    pub entity: Entity,
+    pub stats: SolverStats,
+    pub metrics: Metrics,
+    pub per_step: Vec<Metrics>,
+    pub mesh: MeshData,
+    pub seconds: f64,
+    /// First step with max planarity < 2 % and mean equilibrium < 1 % (thesis §4.5).
+    pub criteria_met_at: Option<usize>,
+}
+
+/// Step 3 of §4.3.3 (and of §5.5.3): planarity, equilibrium, fairness and closeness to the
+/// reference, supported boundary vertices gliding along the boundary with their heights kept
+/// and corners fixed. Written as `NAME.toml` next to the meshes and solved as `nervi solve`
+/// would.
+pub fn post_optimize(
+    dir: &Path,
+    stage: &PostStage,
+    remeshed: &nervi_remesh::RemeshOutput,
+    loads: LoadSpec,
+    equilibrium_table: Option<toml::Value>,
+    iterations: usize,
+) -> Result<PostOptimized, String> {
+    let post_scene = dir.join(format!("{}.toml", stage.name));
+    let mut spec = SceneFile::default();
+    spec.mesh.file = Some(stage.mesh.into());
+    spec.mesh.reference = Some(stage.reference.into());
+    let (mut fixed, mut gliding_z) = (Vec::new(), Vec::new());
+    for (v, s) in remeshed.supports.iter().enumerate() {
+        match s {
+            Support::Free => {}
+            _ if remeshed.corner[v] => fixed.push(v),
+            _ => gliding_z.push(v),
+        }
+    }
+    spec.supports = SupportSpec {
+        boundary: Some("free".into()),
+        fixed,
+        gliding: Vec::new(),
+        gliding_z_fixed: gliding_z,
+        free: Vec::new(),
+    };
+    spec.loads = loads;
+    spec.constraints = [
+        ("planarity", 1.0),
+        ("equilibrium", 1.0),
+        ("fairness", 0.01),
+        ("closeness", 0.01),
+    ]
+    .into_iter()
+    .map(|(c, w)| (c.to_string(), w))
+    .collect();
+    if let Some(t) = equilibrium_table {
+        spec.tables.insert("equilibrium".into(), t);
+    }
+    spec.solver.iterations = Some(iterations);
+    spec.save(&post_scene, &stage.about)?;
+    let post = Scene::load(&post_scene).map_err(|e| e.to_string())?;
+    let (app, e, stats, per_step, seconds) = solve_stage(stage.name, &post, iterations)?;
+    let metrics = app.world().get::<Metrics>(e).cloned().unwrap_or_default();
+    let mesh = post.solved_data(app.world(), e)?;
+    write_mesh(dir, &format!("{}.obj", stage.name), &mesh)?;
+    let criteria_met_at = per_step
+        .iter()
+        .position(|m| {
+            m.get("planarity_max_pct").is_some_and(|p| p < 2.0)
+                && m.get("equilibrium_mean_pct").is_some_and(|q| q < 1.0)
+        })
+        .map(|i| i + 1);
+    Ok(PostOptimized {
+        app,
+        entity: e,
+        stats,
+        metrics,
+        per_step,
+        mesh,
+        seconds,
+        criteria_met_at,
+    })
+}
+
+pub fn write_mesh(dir: &Path, name: &str, data: &MeshData) -> Result<PathBuf, String> {
     let path = dir.join(name);
     write_obj(&path, &data.mesh, &data.positions).map_err(|e| e.to_string())?;
     Ok(path)
@@ -128,27 +223,8 @@ pub fn run_align(args: AlignPipelineArgs) -> Result<(), String> {
     write_mesh(dir, "remeshed.obj", &remeshed.data)?;
 
     // 3. Post-optimize: a scene written next to the meshes, then solved as `nervi solve` would.
-    let post_scene = dir.join("post.toml");
-    let mut spec = SceneFile::default();
-    spec.mesh.file = Some("remeshed.obj".into());
-    spec.mesh.reference = Some("aligned.obj".into());
-    let (mut fixed, mut gliding_z) = (Vec::new(), Vec::new());
-    for (v, s) in remeshed.supports.iter().enumerate() {
-        match s {
-            Support::Free => {}
-            _ if remeshed.corner[v] => fixed.push(v),
-            _ => gliding_z.push(v),
-        }
-    }
-    spec.supports = SupportSpec {
-        boundary: Some("free".into()),
-        fixed,
-        gliding: Vec::new(),
-        gliding_z_fixed: gliding_z,
-        free: Vec::new(),
-    };
     let nearest = |x: DVec3| crate::remesh_cmd::nearest_vertex(&remeshed.data.positions, x);
-    spec.loads = LoadSpec {
+    let loads = LoadSpec {
         self_weight_kn_per_m: scene.loads.self_weight_kn_per_m,
         area_kn_per_m2: scene.loads.area_kn_per_m2,
         point_kn: scene
@@ -158,44 +234,38 @@ pub fn run_align(args: AlignPipelineArgs) -> Result<(), String> {
             .map(|&(v, kn)| (nearest(aligned.positions[v]), kn))
             .collect(),
     };
-    spec.constraints = [
-        ("planarity", 1.0),
-        ("equilibrium", 1.0),
-        ("fairness", 0.01),
-        ("closeness", 0.01),
-    ]
-    .into_iter()
-    .map(|(c, w)| (c.to_string(), w))
-    .collect();
-    if let Some(t) = source.tables.get("equilibrium") {
-        spec.tables.insert("equilibrium".into(), t.clone());
-    }
-    spec.solver.iterations = Some(args.post_iterations);
-    spec.save(
-        &post_scene,
-        &format!(
-            "Post-optimization of {} by `nervi pipeline align` (step 3 of thesis §4.3.3).",
-            args.scene.display()
-        ),
+    let post = post_optimize(
+        dir,
+        &PostStage {
+            name: "post",
+            mesh: "remeshed.obj",
+            reference: "aligned.obj",
+            about: format!(
+                "Post-optimization of {} by `nervi pipeline align` (step 3 of thesis §4.3.3).",
+                args.scene.display()
+            ),
+        },
+        &remeshed,
+        loads,
+        source.tables.get("equilibrium").cloned(),
+        args.post_iterations,
     )?;
-    let post = Scene::load(&post_scene).map_err(|e| e.to_string())?;
-    let (app, e, stats, per_step, post_s) = solve_stage("post", &post, args.post_iterations)?;
-    let metrics = app.world().get::<Metrics>(e).cloned().unwrap_or_default();
-    print!("3. post-optimization\n{}", metrics_table(&stats, &metrics));
-    let post_mesh = post.solved_data(app.world(), e)?;
-    write_mesh(dir, "post.obj", &post_mesh)?;
-    let met_at = per_step
-        .iter()
-        .position(|m| {
-            m.get("planarity_max_pct").is_some_and(|p| p < 2.0)
-                && m.get("equilibrium_mean_pct").is_some_and(|q| q < 1.0)
-        })
-        .map(|i| i + 1);
+    print!(
+        "3. post-optimization\n{}",
+        metrics_table(&post.stats, &post.metrics)
+    );
+    let (app, e, per_step, post_mesh, met_at) = (
+        post.app,
+        post.entity,
+        post.per_step,
+        post.mesh,
+        post.criteria_met_at,
+    );
     let post_json = json!({
-        "iterations": stats.iterations,
-        "seconds": post_s,
+        "iterations": post.stats.iterations,
+        "seconds": post.seconds,
         "criteria_met_at_step": met_at,
-        "metrics": metrics.0.iter().map(|m| (m.key.clone(), json!(m.value))).collect::<serde_json::Map<_, _>>(),
+        "metrics": post.metrics.0.iter().map(|m| (m.key.clone(), json!(m.value))).collect::<serde_json::Map<_, _>>(),
         "trace": trace(&per_step, &["planarity_max_pct", "equilibrium_mean_pct"]),
     });
     let mut app = app;

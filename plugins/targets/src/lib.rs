@@ -6,9 +6,12 @@
 //! - [`smoothness`]: the measures that judge it — the mesh energy 𝓔 (§6.4) and the good-saddle
 //!   check (§6.3);
 //! - [`michell`]: volume-optimal 2D trusses (§5.4), whose post-optimization runs on the terms
-//!   `truss_equilibrium` and `truss_volume`.
+//!   `truss_equilibrium` and `truss_volume`;
+//! - [`gridshell`]: material-minimizing height fields (§5.5–5.6), the constraint sets C1–C8
+//!   and the target of eq. 5.17.
 
 pub mod absolute_curvature;
+pub mod gridshell;
 pub mod michell;
 pub mod smoothness;
 
@@ -38,7 +41,18 @@ impl Plugin for NerviTargetsPlugin {
             .add_energy::<AbsoluteCurvature>()
             .add_constraint::<michell::truss::TrussEquilibrium>()
             .add_constraint::<michell::truss::TrussDomain>()
-            .add_energy::<michell::truss::TrussVolume>();
+            .add_energy::<michell::truss::TrussVolume>()
+            .add_constraint::<gridshell::FitHeight>()
+            .add_constraint::<gridshell::FitStress>()
+            .add_constraint::<gridshell::StressSymmetry>()
+            .add_constraint::<gridshell::MetricSet>()
+            .add_constraint::<gridshell::EigenvalueSet>()
+            .add_constraint::<gridshell::EigenvectorSet>()
+            .add_constraint::<gridshell::StressCurvatureAlignment>()
+            .add_constraint::<gridshell::FieldEquilibrium>()
+            .add_constraint::<gridshell::FreeEdge>()
+            .add_constraint::<gridshell::BoundaryAlignment>()
+            .add_energy::<gridshell::FieldVolume>();
     }
 }
 

@@ -135,33 +135,10 @@ impl MichellCase {
         if !(sigma > 0.0 && sigma.is_finite()) {
             return bad(format!("sigma must be positive, got {sigma}"));
         }
-        let n = polygon.len();
+        if let Err(m) = check_polygon(&polygon) {
+            return bad(m);
+        }
         let d = diameter(&polygon);
-        for i in 0..n {
-            if polygon[i].distance(polygon[(i + 1) % n]) <= 1e-12 * d {
-                return bad(format!(
-                    "polygon vertices {} and {} coincide",
-                    i + 1,
-                    (i + 1) % n + 1
-                ));
-            }
-        }
-        for i in 0..n {
-            for j in i + 1..n {
-                if j == i + 1 || (i == 0 && j == n - 1) {
-                    continue;
-                }
-                let (a, b) = (polygon[i], polygon[(i + 1) % n]);
-                let (c, e) = (polygon[j], polygon[(j + 1) % n]);
-                if segments_cross(a, b, c, e) {
-                    return bad(format!(
-                        "the polygon is not simple: side {} crosses side {}",
-                        i + 1,
-                        j + 1
-                    ));
-                }
-            }
-        }
         if !(edge > 0.0 && edge.is_finite()) {
             return bad(format!("edge must be positive, got {edge}"));
         }
@@ -264,6 +241,38 @@ fn segments_cross(a: DVec2, b: DVec2, c: DVec2, d: DVec2) -> bool {
 
 /// Whether `p` lies inside the polygon (crossing number; points on the boundary may go
 /// either way).
+/// Ok when no two consecutive vertices coincide and no two sides cross.
+pub fn check_polygon(polygon: &[DVec2]) -> Result<(), String> {
+    let n = polygon.len();
+    let d = diameter(polygon);
+    for i in 0..n {
+        if polygon[i].distance(polygon[(i + 1) % n]) <= 1e-12 * d {
+            return Err(format!(
+                "polygon vertices {} and {} coincide",
+                i + 1,
+                (i + 1) % n + 1
+            ));
+        }
+    }
+    for i in 0..n {
+        for j in i + 1..n {
+            if j == i + 1 || (i == 0 && j == n - 1) {
+                continue;
+            }
+            let (a, b) = (polygon[i], polygon[(i + 1) % n]);
+            let (c, e) = (polygon[j], polygon[(j + 1) % n]);
+            if segments_cross(a, b, c, e) {
+                return Err(format!(
+                    "the polygon is not simple: side {} crosses side {}",
+                    i + 1,
+                    j + 1
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 pub fn contains(polygon: &[DVec2], p: DVec2) -> bool {
     let n = polygon.len();
     let mut inside = false;

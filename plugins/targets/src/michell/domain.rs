@@ -22,11 +22,15 @@ pub struct Domain {
 
 impl Domain {
     pub fn new(case: &MichellCase, edge: f64) -> Result<Self, MichellError> {
-        let err = |m: String| MichellError::Step {
+        Self::triangulate(&case.polygon, edge).map_err(|m| MichellError::Step {
             step: 2,
             message: m,
-        };
-        let poly = &case.polygon;
+        })
+    }
+
+    /// The refinement of a simple polygon (counter-clockwise or not) to about `edge`.
+    pub fn triangulate(poly: &[DVec2], edge: f64) -> Result<Self, String> {
+        let err = |m: String| m;
         let n = poly.len();
         let mut cdt = ConstrainedDelaunayTriangulation::<Point2<f64>>::new();
         let handles = poly
@@ -84,7 +88,7 @@ impl Domain {
             })
             .collect();
         let data = MeshData::new(kept, &faces).map_err(|e| err(e.to_string()))?;
-        let tol = 1e-9 * case.diameter();
+        let tol = 1e-9 * super::case::diameter(poly);
         let plan = |v: usize| DVec2::new(data.positions[v].x, data.positions[v].y);
         let corner: Vec<Option<usize>> = (0..data.positions.len())
             .map(|v| poly.iter().position(|p| p.distance(plan(v)) <= tol))
