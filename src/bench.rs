@@ -511,14 +511,17 @@ pub fn assets_dir(relative: &str) -> Result<std::path::PathBuf, String> {
 /// `nervi bench gridshell`: one JSON line per bundled gridshell case (assets/gridshell): the
 /// optimization's size and seconds, both quad gridshells' criteria and steel volumes, the
 /// saving; then a summary.
-pub fn run_gridshell(post_iterations: usize, mut line: impl FnMut(Value)) -> Result<(), String> {
+pub fn run_gridshell(
+    post: crate::gridshell_cmd::PostSettings,
+    mut line: impl FnMut(Value),
+) -> Result<(), String> {
     let dir = assets_dir("assets/gridshell")?;
     let out = std::env::temp_dir().join(format!("nervi-bench-gridshell-{}", std::process::id()));
     let mut total = 0.0;
     let mut worst_saving = f64::INFINITY;
     for name in crate::gridshell_cmd::CASES {
         let case = crate::gridshell_cmd::read_case(&dir.join(format!("{name}.toml")))?;
-        let r = crate::gridshell_cmd::run(&case, &out.join(name), post_iterations)
+        let r = crate::gridshell_cmd::run(&case, &out.join(name), post)
             .map_err(|e| format!("{name}: {e}"))?;
         total += r["seconds"].as_f64().unwrap_or(0.0);
         worst_saving = worst_saving.min(r["volume_saving_pct"].as_f64().unwrap_or(f64::NAN));

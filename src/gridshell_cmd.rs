@@ -31,14 +31,36 @@ pub struct GridshellArgs {
     /// Directory for the outputs (created).
     #[arg(long)]
     pub out_dir: PathBuf,
-    /// Post-optimization steps per quad mesh.
-    #[arg(long, default_value_t = POST_ITERATIONS)]
-    pub post_iterations: usize,
+    #[command(flatten)]
+    pub post: PostSettings,
 }
 
-/// Post-optimization steps per quad gridshell by default: the fair meshes of the bundled
-/// cases meet the criteria at steps 5–13.
-pub const POST_ITERATIONS: usize = 30;
+/// How both quad gridshells are post-optimized.
+#[derive(clap::Args, Debug, Clone, Copy)]
+pub struct PostSettings {
+    /// Post-optimization steps per quad mesh.
+    #[arg(long = "post-iterations", default_value_t = POST_ITERATIONS)]
+    pub iterations: usize,
+    /// Weight of closeness to each gridshell's own surface in the post-optimization.
+    #[arg(long, default_value_t = CLOSENESS)]
+    pub closeness: f64,
+}
+
+impl Default for PostSettings {
+    fn default() -> Self {
+        Self {
+            iterations: POST_ITERATIONS,
+            closeness: CLOSENESS,
+        }
+    }
+}
+
+/// Post-optimization steps per quad gridshell by default: the bundled cases meet the
+/// criteria at steps 7–33 (the L's re-entrant corner is the slowest).
+pub const POST_ITERATIONS: usize = 60;
+
+/// Closeness weight of the post-optimization (see `gridshell_of`).
+pub const CLOSENESS: f64 = 0.1;
 
 /// Reads and checks a case file; errors name the file.
 pub fn read_case(path: &Path) -> Result<GridshellCase, String> {
@@ -56,7 +78,7 @@ pub fn read_case(path: &Path) -> Result<GridshellCase, String> {
 
 pub fn run_cmd(args: GridshellArgs) -> Result<(), String> {
     let case = read_case(&args.case)?;
-    let report = run(&case, &args.out_dir, args.post_iterations)?;
+    let report = run(&case, &args.out_dir, args.post)?;
     println!("{report:#}");
     Ok(())
 }
@@ -99,17 +121,17 @@ fn gridshell_of(
     supports: &[Support],
     guide: &Guide,
     case: &GridshellCase,
-    post_iterations: usize,
+    post_settings: PostSettings,
 ) -> Result<Value, String> {
     let t = Instant::now();
-    eprintln!("step 2: remeshing the {label} surface along its principal directions");
+    eprintln!("step 2/3: remeshing the {label} surface along its principal directions");
     let settings = RemeshSettings::new(case.quad_edge);
     let remeshed = nervi_remesh::remesh(surface, guide, supports, &settings)
         .map_err(|e| format!("step 2, {label} surface: remesh: {e}"))?;
     let remesh_s = t.elapsed().as_secs_f64();
     let mesh = format!("remeshed_{label}.obj");
     write_mesh(dir, &mesh, &remeshed.data)?;
-    eprintln!("step 3: post-optimizing the {label} gridshell");
+    eprintln!("step 3/3: post-optimizing the {label} gridshell");
     let post = post_optimize(
         dir,
         &PostStage {
@@ -120,6 +142,13 @@ fn gridshell_of(
                 "Post-optimization of the {label} surface of `{}` by `nervi gridshell` (thesis §5.5.3, step 3).",
                 case.name
             ),
+            hold_next_to_corners: true,
+            // The continuum optimization has placed the members; the post-optimization
+            // should only correct it (thesis fig. 5.6d). At 0.01 (the alignment
+            // pipeline's) the square's optimized gridshell left its surface by 1.2 m to make
+            // its corner quads planar and came out 51 % heavier (0.0093 against 0.0062 m³
+            // at 0.1).
+            closeness: post_settings.closeness,
         },
         &remeshed,
         LoadSpec {
@@ -134,7 +163,7 @@ fn gridshell_of(
             ))
             .map_err(|e| e.to_string())?,
         ),
-        post_iterations,
+        post_settings.iterations,
     )?;
     let get = |k: &str| post.metrics.get(k);
     Ok(json!({
@@ -153,10 +182,10 @@ fn gridshell_of(
 }
 
 /// The whole workflow on `case`; the report.
-pub fn run(case: &GridshellCase, dir: &Path, post_iterations: usize) -> Result<Value, String> {
+pub fn run(case: &GridshellCase, dir: &Path, post: PostSettings) -> Result<Value, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let t0 = Instant::now();
-    eprintln!("step 1: triangulating the plan and the fairness-only surface");
+    eprintln!("step 1/3: triangulating the plan; the fairness-only surface; the optimization");
     let plan = case.plan()?;
     let field = HeightField::new(
         &plan.data.mesh,
@@ -178,7 +207,7 @@ pub fn run(case: &GridshellCase, dir: &Path, post_iterations: usize) -> Result<V
     let csv = dir.join("stress_directions.csv");
     std::fs::write(&csv, stress_csv(&opt)).map_err(|e| format!("{}: {e}", csv.display()))?;
     eprint!(
-        "step 1: optimized surface (table 5.1)\n{}",
+        "step 1/3: optimized surface (table 5.1)\n{}",
         table(&opt, fair.positions.len(), fair.mesh.n_faces())
     );
     let optimized = gridshell_of(
@@ -191,7 +220,7 @@ pub fn run(case: &GridshellCase, dir: &Path, post_iterations: usize) -> Result<V
             principal: opt.stresses.clone(),
         },
         case,
-        post_iterations,
+        post,
     )?;
     let fairness = gridshell_of(
         dir,
@@ -200,7 +229,7 @@ pub fn run(case: &GridshellCase, dir: &Path, post_iterations: usize) -> Result<V
         &plan.supports,
         &Guide::Curvature { radius: None },
         case,
-        post_iterations,
+        post,
     )?;
     let (va, vb) = (
         optimized["volume_m3"].as_f64().unwrap_or(f64::NAN),
@@ -222,6 +251,7 @@ pub fn run(case: &GridshellCase, dir: &Path, post_iterations: usize) -> Result<V
         "fair": fairness,
         "volume_saving_pct": 100.0 * (1.0 - va / vb),
         "fair_heavier_pct": 100.0 * (vb / va - 1.0),
+        "post_closeness": post.closeness,
         "seconds": t0.elapsed().as_secs_f64(),
     });
     let path = dir.join("report.json");

@@ -165,9 +165,8 @@ enum Bench {
     /// The material-minimizing gridshells of the bundled cases (assets/gridshell): the
     /// optimization's seconds, both quad gridshells' steel volumes and the saving.
     Gridshell {
-        /// Post-optimization steps per quad mesh.
-        #[arg(long, default_value_t = nervi::gridshell_cmd::POST_ITERATIONS)]
-        post_iterations: usize,
+        #[command(flatten)]
+        post: nervi::gridshell_cmd::PostSettings,
     },
     /// The 2D Michell trusses of the bundled cases (assets/michell): volumes against their
     /// optima and the seconds of each step.
@@ -307,8 +306,8 @@ fn run(cli: Cli) -> Result<(), String> {
             println!("{v}")
         }),
         Command::Bench {
-            what: Bench::Gridshell { post_iterations },
-        } => nervi::bench::run_gridshell(post_iterations, |v| println!("{v}")),
+            what: Bench::Gridshell { post },
+        } => nervi::bench::run_gridshell(post, |v| println!("{v}")),
         Command::Bench {
             what: Bench::Michell { edge },
         } => nervi::bench::run_michell(edge, |v| println!("{v}")),

@@ -87,6 +87,13 @@ pub struct PostStage<'a> {
     pub reference: &'a str,
     /// The scene file's header comment.
     pub about: String,
+    /// Supported nodes next to a corner along the boundary are held where the remesh put
+    /// them instead of gliding: gliding, they can slide into a re-entrant corner and
+    /// collapse its quads (the L-shaped gridshell: two nodes slid 1 m onto the corner,
+    /// planarity stuck at 10 %).
+    pub hold_next_to_corners: bool,
+    /// Weight of closeness to the reference surface.
+    pub closeness: f64,
 }
 
 /// A solved post-optimization.
@@ -118,11 +125,17 @@ pub fn post_optimize(
     let mut spec = SceneFile::default();
     spec.mesh.file = Some(stage.mesh.into());
     spec.mesh.reference = Some(stage.reference.into());
+    let m = &remeshed.data.mesh;
+    let next_to_corner = |v: usize| {
+        m.vertex_outgoing(v)
+            .any(|h| m.is_boundary_edge(m.he_edge(h)) && remeshed.corner[m.he_target(h)])
+    };
     let (mut fixed, mut gliding_z) = (Vec::new(), Vec::new());
     for (v, s) in remeshed.supports.iter().enumerate() {
         match s {
             Support::Free => {}
             _ if remeshed.corner[v] => fixed.push(v),
+            _ if stage.hold_next_to_corners && next_to_corner(v) => fixed.push(v),
             _ => gliding_z.push(v),
         }
     }
@@ -138,7 +151,7 @@ pub fn post_optimize(
         ("planarity", 1.0),
         ("equilibrium", 1.0),
         ("fairness", 0.01),
-        ("closeness", 0.01),
+        ("closeness", stage.closeness),
     ]
     .into_iter()
     .map(|(c, w)| (c.to_string(), w))
@@ -244,6 +257,8 @@ pub fn run_align(args: AlignPipelineArgs) -> Result<(), String> {
                 "Post-optimization of {} by `nervi pipeline align` (step 3 of thesis §4.3.3).",
                 args.scene.display()
             ),
+            hold_next_to_corners: false,
+            closeness: 0.01,
         },
         &remeshed,
         loads,

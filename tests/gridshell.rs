@@ -1,65 +1,103 @@
 //! `nervi gridshell` on the bundled cases: the optimized gridshell against the fairness-only
 //! one through the same boundary (thesis fig. 5.11), both remeshed and post-optimized.
 
-use nervi::gridshell_cmd::{POST_ITERATIONS, read_case, run};
+mod common;
+use common::*;
 
 fn case(name: &str) -> serde_json::Value {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join(format!("assets/gridshell/{name}.toml"));
-    let dir = std::env::temp_dir().join(format!(
-        "nervi-test-gridshell-{name}-{}",
-        std::process::id()
-    ));
-    let r = run(&read_case(&path).unwrap(), &dir, POST_ITERATIONS).unwrap();
+    let dir = tmp(&format!("gridshell-{name}"));
+    let out = nervi(&[
+        "gridshell",
+        &format!("assets/gridshell/{name}.toml"),
+        "--out-dir",
+        dir.to_str().unwrap(),
+    ]);
+    assert_success(&out);
+    let report = json(&dir.join("report.json"));
+    let printed: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(printed, report);
+    let err = String::from_utf8_lossy(&out.stderr);
+    for k in 1..=3 {
+        assert!(err.contains(&format!("step {k}/3")), "{err}");
+    }
+    // Table 5.1: every set's weight and RMS.
+    assert!(
+        err.contains("hf_eigenvectors") && err.contains("RMS"),
+        "{err}"
+    );
     for f in [
         "fair.obj",
         "optimized.obj",
         "stress_directions.csv",
+        "remeshed_optimized.obj",
         "post_optimized.obj",
         "post_fair.obj",
-        "report.json",
     ] {
         assert!(dir.join(f).is_file(), "{f} missing");
     }
-    let _ = std::fs::remove_dir_all(&dir);
-    r
+    report
+}
+
+#[test]
+fn a_broken_case_fails_in_one_line_naming_the_file() {
+    let dir = tmp("gridshell-broken");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("broken.toml");
+    std::fs::write(&path, "polygon = [[0,0,0],[4,0,0],[4,4,0]]\nsupport = [\"free\",\"free\",\"free\"]\nedge = 1\nquad_edge = 1\npanel_kn_per_m2 = 1\n").unwrap();
+    let out = nervi(&[
+        "gridshell",
+        path.to_str().unwrap(),
+        "--out-dir",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("broken.toml") && err.contains("no side is supported"),
+        "{err}"
+    );
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
 }
 
 fn volume(r: &serde_json::Value, which: &str) -> f64 {
     r[which]["volume_m3"].as_f64().unwrap()
 }
 
-#[test]
-fn square_and_free_edge_save_30_percent_and_meet_the_criteria() {
-    for name in ["square", "free_edge"] {
-        let r = case(name);
-        for which in ["optimized", "fair"] {
-            assert!(
-                r[which]["criteria_met_at_step"].as_u64().is_some(),
-                "{name} {which}: planarity {} %, equilibrium {} %",
-                r[which]["planarity_max_pct"],
-                r[which]["equilibrium_mean_pct"]
-            );
-        }
-        let saving = 1.0 - volume(&r, "optimized") / volume(&r, "fair");
-        assert!(saving >= 0.30, "{name}: saving {:.1} %", 100.0 * saving);
-        // Pure compression under vertical load: the volume is Maxwell's bound (no member in
-        // tension to add to it), a check that the post-optimized forces are in equilibrium.
-        let bound = r["optimized"]["maxwell_bound_m3"].as_f64().unwrap();
+/// Each bundled case: both gridshells meet the thesis criteria (max planarity < 2 %, mean
+/// equilibrium < 1 %) and the optimized one is ≥ 30 % lighter (the bar; fig. 5.11
+/// reports the fair one 60 % heavier, i.e. a 37.5 % saving).
+fn check(name: &str) {
+    let r = case(name);
+    for which in ["optimized", "fair"] {
         assert!(
-            volume(&r, "optimized") >= bound * (1.0 - 1e-6),
-            "{name}: below Maxwell's bound"
+            r[which]["criteria_met_at_step"].as_u64().is_some(),
+            "{name} {which}: planarity {} %, equilibrium {} %",
+            r[which]["planarity_max_pct"],
+            r[which]["equilibrium_mean_pct"]
+        );
+        // Pure compression under vertical load: the volume is Maxwell's bound (no member in
+        // tension adds to it), which checks the post-optimized forces' equilibrium.
+        let bound = r[which]["maxwell_bound_m3"].as_f64().unwrap();
+        assert!(
+            volume(&r, which) >= bound * (1.0 - 1e-6),
+            "{name} {which}: below Maxwell's bound"
         );
     }
+    let saving = 1.0 - volume(&r, "optimized") / volume(&r, "fair");
+    assert!(saving >= 0.30, "{name}: saving {:.1} %", 100.0 * saving);
 }
 
-/// The L's optimized gridshell saves as much but misses the planarity criterion at the
-/// re-entrant corner (see the closing note); what holds is asserted.
 #[test]
-fn l_shape_saves_30_percent() {
-    let r = case("l_shape");
-    assert!(r["fair"]["criteria_met_at_step"].as_u64().is_some());
-    assert!(r["optimized"]["equilibrium_mean_pct"].as_f64().unwrap() < 1.0);
-    let saving = 1.0 - volume(&r, "optimized") / volume(&r, "fair");
-    assert!(saving >= 0.30, "saving {:.1} %", 100.0 * saving);
+fn square_gridshell_is_30_percent_lighter_than_the_fair_one() {
+    check("square");
+}
+
+#[test]
+fn l_shaped_gridshell_is_30_percent_lighter_than_the_fair_one() {
+    check("l_shape");
+}
+
+#[test]
+fn free_edge_gridshell_is_30_percent_lighter_than_the_fair_one() {
+    check("free_edge");
 }

@@ -73,9 +73,13 @@ pub struct GridshellCase {
     /// Principal stress directions conjugate on the surface (C7).
     #[serde(default = "yes")]
     pub alignment: bool,
-    /// Principal stress directions along the boundary (§5.6.4).
+    /// Principal stress directions along the boundary (§5.6.4), with
+    /// `boundary_alignment_weight`. Off by default: on the bundled cases it costs volume
+    /// (the torsion obstruction of §5.6.4 with fixed boundary heights), see the closing note.
     #[serde(default)]
     pub boundary_alignment: bool,
+    #[serde(default = "one")]
+    pub boundary_alignment_weight: f64,
     #[serde(default)]
     pub handle: Vec<HandleSpec>,
     /// Guided-projection steps of the optimization.
@@ -91,6 +95,9 @@ fn default_mu() -> f64 {
 }
 fn default_sigma() -> f64 {
     235.0
+}
+fn one() -> f64 {
+    1.0
 }
 fn yes() -> bool {
     true

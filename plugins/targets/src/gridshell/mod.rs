@@ -86,7 +86,9 @@ pub fn insert_terms(world: &mut World, e: Entity, case: &GridshellCase) {
         ent.insert(StressCurvatureAlignment { weight: 1.0 });
     }
     if case.boundary_alignment {
-        ent.insert(BoundaryAlignment { weight: 0.1 });
+        ent.insert(BoundaryAlignment {
+            weight: case.boundary_alignment_weight,
+        });
     }
 }
 

@@ -289,3 +289,99 @@ fn optimization_lowers_the_stress_integral() {
         opt.trace
     );
 }
+
+/// Mean angle (°) between ā₁ and the principal curvature directions of z (eigenvectors of
+/// the pencil (∇²z, 𝕀) from the fitted Hessian), over vertices where both fields are
+/// anisotropic: C7 makes the stress directions principal curvature directions.
+fn stress_curvature_misalignment(case: &GridshellCase) -> f64 {
+    let (_, opt) = run(case);
+    let plan = case.plan().unwrap();
+    let field = HeightField::new(
+        &opt.data.mesh,
+        &opt.data.positions,
+        &plan.supports,
+        case.loads(),
+    )
+    .unwrap();
+    let mut sum = (0.0, 0.0);
+    for v in 0..opt.data.positions.len() {
+        let s = &field.ring2[v];
+        let d = |k: usize| -> f64 {
+            s.neighbours
+                .iter()
+                .zip(&s.pinv[k])
+                .map(|(&w, &a)| a * (opt.data.positions[w].z - opt.data.positions[v].z))
+                .sum()
+        };
+        let (zx, zy) = (d(0), d(1));
+        let hz = nalgebra::Matrix2::new(d(2), d(3), d(3), d(4));
+        let metric = nalgebra::Matrix2::new(1.0 + zx * zx, zx * zy, zx * zy, 1.0 + zy * zy);
+        let (k, dirs) = field::pencil_eigen(hz, metric);
+        let [s1, s2] = opt.stresses[v];
+        let ak = (k[0] - k[1]).abs() / (k[0].abs() + k[1].abs()).max(1e-12);
+        let asg = (s1 - s2).abs() / (s1.abs() + s2.abs()).max(1e-12);
+        if ak < 0.2 || asg < 0.2 || field.kind[v] != VertexKind::Interior {
+            continue;
+        }
+        let a = opt.directions[v][0].truncate().normalize();
+        let c = dirs[0].normalize();
+        // A cross: the angle to the nearer of the two directions.
+        let ang = a.dot(c).abs().clamp(0.0, 1.0).acos().to_degrees();
+        let ang = ang.min(90.0 - ang);
+        sum.0 += ang;
+        sum.1 += 1.0;
+    }
+    assert!(sum.1 > 50.0, "only {} anisotropic vertices", sum.1);
+    sum.0 / sum.1
+}
+
+#[test]
+fn c7_aligns_stress_with_curvature_directions() {
+    let mut case = square_case(0.7);
+    case.handle.clear();
+    let with = stress_curvature_misalignment(&case);
+    case.alignment = false;
+    let without = stress_curvature_misalignment(&case);
+    eprintln!("misalignment with C7 {with:.2}°, without {without:.2}°");
+    // Measured 3.4° with C7 and 12.8° without (square, edge 0.7, 40 steps): C7 holds to
+    // 10⁻³ RMS, the rest is the 2-ring estimate of the curvature directions.
+    assert!(with < 4.0, "{with}");
+    assert!(without > 3.0 * with, "{without} vs {with}");
+}
+
+/// Mean angle (°) between the boundary tangent and the nearer principal stress direction at
+/// the boundary vertices that are not corners.
+fn boundary_misalignment(opt: &OptimalSurface, field: &HeightField) -> f64 {
+    let angles: Vec<f64> = (0..opt.data.positions.len())
+        .filter_map(|v| {
+            let t = field.tangent[v]?;
+            let a = opt.directions[v][0].truncate().normalize();
+            let ang = a.dot(t).abs().clamp(0.0, 1.0).acos().to_degrees();
+            Some(ang.min(90.0 - ang))
+        })
+        .collect();
+    angles.iter().sum::<f64>() / angles.len() as f64
+}
+
+#[test]
+fn boundary_alignment_turns_the_stress_lines_to_the_boundary() {
+    let mut case = square_case(0.7);
+    case.handle.clear();
+    let plan = case.plan().unwrap();
+    let field = HeightField::new(
+        &plan.data.mesh,
+        &plan.data.positions,
+        &plan.supports,
+        case.loads(),
+    )
+    .unwrap();
+    let (_, off) = run(&case);
+    case.boundary_alignment = true;
+    let (_, on) = run(&case);
+    let (off, on) = (
+        boundary_misalignment(&off, &field),
+        boundary_misalignment(&on, &field),
+    );
+    eprintln!("boundary misalignment off {off:.2}°, on {on:.2}°");
+    assert!(on < 5.0 && on < 0.5 * off, "on {on}, off {off}");
+}
