@@ -181,6 +181,11 @@ fn gridshell_of(
     }))
 }
 
+fn fair_is_flat(fair: &MeshData) -> bool {
+    let (lo, hi) = nervi_core::mesh::bounding_box(&fair.positions);
+    hi.z - lo.z <= 1e-9 * (hi - lo).length()
+}
+
 /// The whole workflow on `case`; the report.
 pub fn run(case: &GridshellCase, dir: &Path, post: PostSettings) -> Result<Value, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
@@ -235,6 +240,36 @@ pub fn run(case: &GridshellCase, dir: &Path, post: PostSettings) -> Result<Value
         optimized["volume_m3"].as_f64().unwrap_or(f64::NAN),
         fairness["volume_m3"].as_f64().unwrap_or(f64::NAN),
     );
+    // A volume means something only in equilibrium with planar faces: otherwise the
+    // comparison is withheld, and said why, rather than printed.
+    let unmet: Vec<&str> = [("optimized", &optimized), ("fair", &fairness)]
+        .into_iter()
+        .filter(|(_, g)| g["criteria_met_at_step"].is_null())
+        .map(|(l, _)| l)
+        .collect();
+    let comparison = if unmet.is_empty() {
+        Value::Null
+    } else {
+        let why = format!(
+            "no volume comparison: the {} gridshell did not reach max planarity < 2 % and mean equilibrium < 1 % in {} steps{}",
+            unmet.join(" and the "),
+            post.iterations,
+            if fair_is_flat(&fair) && unmet.contains(&"fair") {
+                " (the fair surface is flat: a flat boundary without handles carries no vertical load)"
+            } else {
+                ""
+            }
+        );
+        eprintln!("warning: {why}");
+        json!(why)
+    };
+    let saving = |v: f64| {
+        if unmet.is_empty() {
+            json!(v)
+        } else {
+            Value::Null
+        }
+    };
     let report = json!({
         "case": case.name,
         "triangulation": { "vertices": fair.positions.len(), "faces": fair.mesh.n_faces() },
@@ -249,8 +284,9 @@ pub fn run(case: &GridshellCase, dir: &Path, post: PostSettings) -> Result<Value
         },
         "optimized": optimized,
         "fair": fairness,
-        "volume_saving_pct": 100.0 * (1.0 - va / vb),
-        "fair_heavier_pct": 100.0 * (vb / va - 1.0),
+        "volume_saving_pct": saving(100.0 * (1.0 - va / vb)),
+        "fair_heavier_pct": saving(100.0 * (vb / va - 1.0)),
+        "comparison_withheld": comparison,
         "post_closeness": post.closeness,
         "seconds": t0.elapsed().as_secs_f64(),
     });

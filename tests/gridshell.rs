@@ -101,3 +101,49 @@ fn l_shaped_gridshell_is_30_percent_lighter_than_the_fair_one() {
 fn free_edge_gridshell_is_30_percent_lighter_than_the_fair_one() {
     check("free_edge");
 }
+
+/// A flat circular boundary: the fair surface is the flat plate, which carries nothing, so
+/// the comparison is withheld and says why; the optimization still finds a dome from it.
+#[test]
+fn a_flat_boundary_withholds_the_comparison_and_still_gets_a_dome() {
+    let dir = tmp("gridshell-flat");
+    std::fs::create_dir_all(&dir).unwrap();
+    let polygon: Vec<String> = (0..24)
+        .map(|k| {
+            let t = std::f64::consts::TAU * k as f64 / 24.0;
+            format!("[{:.4}, {:.4}, 0]", 5.0 * t.cos(), 5.0 * t.sin())
+        })
+        .collect();
+    let path = dir.join("flat.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "polygon = [{}]\nsupport = [{}]\nedge = 0.6\nquad_edge = 1.2\npanel_kn_per_m2 = 1\n",
+            polygon.join(", "),
+            vec!["\"fixed\""; 24].join(", ")
+        ),
+    )
+    .unwrap();
+    let out = nervi(&[
+        "gridshell",
+        path.to_str().unwrap(),
+        "--out-dir",
+        dir.to_str().unwrap(),
+    ]);
+    assert_success(&out);
+    let r = json(&dir.join("report.json"));
+    assert!(r["volume_saving_pct"].is_null(), "{r}");
+    let why = r["comparison_withheld"].as_str().unwrap();
+    assert!(why.contains("fair") && why.contains("flat"), "{why}");
+    assert!(
+        r["optimized"]["criteria_met_at_step"].as_u64().is_some(),
+        "{r}"
+    );
+    let obj = std::fs::read_to_string(dir.join("optimized.obj")).unwrap();
+    let crown = obj
+        .lines()
+        .filter(|l| l.starts_with("v "))
+        .map(|l| l.split_whitespace().nth(3).unwrap().parse::<f64>().unwrap())
+        .fold(f64::MIN, f64::max);
+    assert!(crown > 1.0, "crown {crown}");
+}
