@@ -147,6 +147,20 @@ pub fn symmetric_eigen3(a: &DMat3) -> ([f64; 3], [DVec3; 3]) {
     (vals, vecs)
 }
 
+/// Eigen-decomposition of the symmetric 2×2 matrix [[xx, xy], [xy, yy]] in closed form: the
+/// eigenvalues, larger first, and the unit eigenvector of the larger (the other is its
+/// perpendicular). The one place for it: the stress estimates and the Airy potential's
+/// principal directions both call it.
+pub fn symmetric_eigen2(xx: f64, xy: f64, yy: f64) -> ([f64; 2], glam::DVec2) {
+    let mean = 0.5 * (xx + yy);
+    let radius = (0.25 * (xx - yy) * (xx - yy) + xy * xy).sqrt();
+    let angle = 0.5 * (2.0 * xy).atan2(xx - yy);
+    (
+        [mean + radius, mean - radius],
+        glam::DVec2::new(angle.cos(), angle.sin()),
+    )
+}
+
 fn outer(a: DVec3, b: DVec3) -> DMat3 {
     DMat3::from_cols(a * b.x, a * b.y, a * b.z)
 }

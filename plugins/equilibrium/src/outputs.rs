@@ -54,12 +54,10 @@ pub struct StressEstimate {
 
 impl StressEstimate {
     pub fn from_tensor(xx: f64, yy: f64, xy: f64) -> Self {
-        let (mean, radius) = (0.5 * (xx + yy), (0.5 * (xx - yy)).hypot(xy));
-        let theta = 0.5 * (2.0 * xy).atan2(xx - yy);
-        let d1 = DVec2::new(theta.cos(), theta.sin());
+        let (principal, d1) = nervi_core::curvature::symmetric_eigen2(xx, xy, yy);
         Self {
             tensor: [xx, yy, xy],
-            principal: [mean + radius, mean - radius],
+            principal,
             directions: [d1, d1.perp()],
         }
     }

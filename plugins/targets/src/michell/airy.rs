@@ -16,6 +16,7 @@ use super::case::MichellCase;
 use super::domain::{Domain, distance_to_segment};
 use super::strip::AiryStrip;
 use glam::DVec2;
+use nervi_core::curvature::symmetric_eigen2;
 use nervi_core::solver::{Factor, Ordering, SymmetricPattern};
 
 /// Smallest IRLS ε, relative to the mean |Ĥ| of the least-squares start.
@@ -162,15 +163,13 @@ pub fn trace_norm(h: [f64; 3]) -> f64 {
 }
 
 pub fn eigenvalues([a, b, c]: [f64; 3]) -> (f64, f64) {
-    let m = 0.5 * (a + c);
-    let r = (0.25 * (a - c) * (a - c) + b * b).sqrt();
-    (m + r, m - r)
+    let ([l1, l2], _) = symmetric_eigen2(a, b, c);
+    (l1, l2)
 }
 
 /// Unit eigenvector of the larger eigenvalue.
 pub fn first_eigenvector([a, b, c]: [f64; 3]) -> DVec2 {
-    let angle = 0.5 * (2.0 * b).atan2(a - c);
-    DVec2::new(angle.cos(), angle.sin())
+    symmetric_eigen2(a, b, c).1
 }
 
 /// IRLS weight matrix of tr(H W H) in (xx, xy, yy): W = (H² + ε²)^{-½}.

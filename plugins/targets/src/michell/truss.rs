@@ -32,6 +32,9 @@ pub const VOLUME_STEPS: usize = 300;
 /// Rounds of `steps` equilibrium-only steps at most in Step 4's second phase.
 pub const EQUILIBRIUM_ROUNDS: usize = 5;
 
+/// Largest distance of a node outside the polygon after Step 4, relative to its diameter.
+pub const DOMAIN_TOLERANCE: f64 = 1e-6;
+
 /// Weight of [`TrussVolume`] in Step 4's first phase.
 pub const VOLUME_WEIGHT: f64 = 0.5;
 
@@ -379,8 +382,12 @@ impl TrussDomain {
         if self.polygon.len() < 3 || super::case::contains(&self.polygon, q) {
             return (0.0, DVec2::ZERO);
         }
+        // The side's own outward normal (the polygon is counter-clockwise, `normal` points
+        // inside), not (q − c)/|q − c|: for a node on a side, outside by round-off, that
+        // direction is round-off too, and its hard row held the node along the side (pure
+        // bending stalled at 6.9·10⁻³ % residual when a 2×2 eigen solver rounded differently).
         match nervi_geometry::gliding::closest_on_segments(segs, q) {
-            Some(f) if f.distance > 0.0 => (f.distance, (q - f.point) / f.distance),
+            Some(f) if f.distance > 0.0 => (f.distance, -f.normal),
             _ => (0.0, DVec2::ZERO),
         }
     }
@@ -627,6 +634,16 @@ pub fn post_optimize(
         force_density: q,
         along: truss.along,
     };
+    let domain = TrussDomain::new(polygon.to_vec());
+    let segs = domain.segments();
+    let outside = (0..t.data.positions.len())
+        .map(|v| domain.outside(&segs, t.data.positions[v].truncate()).0)
+        .fold(0.0, f64::max);
+    if outside > DOMAIN_TOLERANCE * super::case::diameter(polygon) {
+        return Err(err(format!(
+            "a node ended {outside:.3e} outside the polygon"
+        )));
+    }
     t.check_equilibrium().map_err(err)?;
     Ok(t)
 }
@@ -683,6 +700,39 @@ mod tests {
         dom.assert_ok(1e-6);
         // 0.1 m outside over the 0.5 m mean edge.
         assert!(dom.max_residual > 0.1, "{dom:?}");
+    }
+
+    #[test]
+    fn a_node_outside_by_round_off_is_pushed_along_the_side_normal() {
+        let d = TrussDomain::new(vec![
+            DVec2::new(-0.4, -0.4),
+            DVec2::new(0.4, -0.4),
+            DVec2::new(0.4, 0.4),
+            DVec2::new(-0.4, 0.4),
+        ]);
+        let segs = d.segments();
+        let (dist, n) = d.outside(&segs, DVec2::new(0.4 + 1e-15, 0.1));
+        assert!(dist > 0.0 && dist < 1e-14, "{dist}");
+        assert!((n - DVec2::X).length() < 1e-12, "{n}");
+        // A slanted side: (q − c)/|q − c| came out up to 27° off the normal at 10⁻¹⁵ outside.
+        let t = TrussDomain::new(vec![
+            DVec2::ZERO,
+            DVec2::new(3.0, 1.0),
+            DVec2::new(0.0, 2.0),
+        ]);
+        let slanted = t.segments();
+        let normal = DVec2::new(1.0, -3.0).normalize();
+        for k in 1..200 {
+            let q = DVec2::new(3.0, 1.0) * (k as f64 / 200.0) + 1e-15 * normal;
+            let (dist, n) = t.outside(&slanted, q);
+            if dist > 0.0 {
+                assert!((n - normal).length() < 1e-12, "at {k}: {n}");
+            }
+        }
+        // Past a corner: along the diagonal from it.
+        let (dist, n) = d.outside(&segs, DVec2::new(0.5, 0.5));
+        assert!((dist - 0.1 * 2f64.sqrt()).abs() < 1e-12);
+        assert!((n - DVec2::ONE.normalize()).length() < 1e-12, "{n}");
     }
 
     #[test]
