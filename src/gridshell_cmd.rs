@@ -18,7 +18,7 @@ use crate::scene::LoadSpec;
 use nervi_core::mesh::MeshData;
 use nervi_core::prelude::*;
 use nervi_remesh::{Guide, RemeshSettings};
-use nervi_targets::gridshell::{self, GridshellCase, HeightField, OptimalSurface};
+use nervi_targets::gridshell::{self, GridshellCase, OptimalSurface};
 use serde_json::{Value, json};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -191,14 +191,7 @@ pub fn run(case: &GridshellCase, dir: &Path, post: PostSettings) -> Result<Value
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let t0 = Instant::now();
     eprintln!("step 1/3: triangulating the plan; the fairness-only surface; the optimization");
-    let plan = case.plan()?;
-    let field = HeightField::new(
-        &plan.data.mesh,
-        &plan.data.positions,
-        &plan.supports,
-        case.loads(),
-    )?;
-    let fair = gridshell::fair::surface(&plan, &field)?;
+    let (plan, _, fair) = gridshell::prepare(case)?;
     write_mesh(dir, "fair.obj", &fair)?;
     let bar = crate::report::step_bar(case.steps, "optimize ")?;
     let opt = gridshell::optimize(case, &plan, &fair, |k, m| {

@@ -200,6 +200,27 @@ pub fn optimize(
     })
 }
 
+/// Calls `$m!(T1, T2, …)` with every height-field term type.
+macro_rules! with_every_term {
+    ($m:ident) => {
+        $m!(
+            FitHeight,
+            FitStress,
+            StressSymmetry,
+            MetricSet,
+            EigenvalueSet,
+            EigenvectorSet,
+            StressCurvatureAlignment,
+            FieldEquilibrium,
+            FreeEdge,
+            BoundaryAlignment,
+            FieldVolume
+        )
+    };
+}
+#[cfg(test)]
+pub(crate) use with_every_term;
+
 fn world_weight(w: &World, e: Entity, name: &str) -> Option<f64> {
     let ent = w.get_entity(e).ok()?;
     macro_rules! try_term {
@@ -207,18 +228,20 @@ fn world_weight(w: &World, e: Entity, name: &str) -> Option<f64> {
             $(if name == <$t>::NAME { return ent.get::<$t>().map(|c| c.weight); })*
         };
     }
-    try_term!(
-        FitHeight,
-        FitStress,
-        StressSymmetry,
-        MetricSet,
-        EigenvalueSet,
-        EigenvectorSet,
-        StressCurvatureAlignment,
-        FieldEquilibrium,
-        FreeEdge,
-        BoundaryAlignment,
-        FieldVolume
-    );
+    with_every_term!(try_term);
     None
+}
+
+/// The triangulated plan, its height-field data and the fairness-only surface through its
+/// boundary: what the optimization starts from and is compared with.
+pub fn prepare(case: &GridshellCase) -> Result<(case::Plan, HeightField, MeshData), String> {
+    let plan = case.plan()?;
+    let field = HeightField::new(
+        &plan.data.mesh,
+        &plan.data.positions,
+        &plan.supports,
+        case.loads(),
+    )?;
+    let fair = fair::surface(&plan, &field)?;
+    Ok((plan, field, fair))
 }

@@ -385,9 +385,23 @@ field_set!(
     boundary_alignment_rows
 );
 
-/// IRLS factors per vertex and principal stress, frozen at the start of each step.
+/// IRLS factors per vertex and principal stress, frozen at the start of each step. State,
+/// not settings: a clone starts afresh and every two compare equal, so that the terms holding
+/// it compare and clone by their weight.
 #[derive(Debug, Default)]
 struct Reweighting(Mutex<Vec<[f64; 2]>>);
+
+impl Clone for Reweighting {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
+impl PartialEq for Reweighting {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
 
 impl Reweighting {
     fn set(&self, w: Vec<[f64; 2]>) {
@@ -419,22 +433,10 @@ fn stresses(design: &DesignRef, x: &Vars) -> Option<Vec<[f64; 2]>> {
 /// σᵢ⁰/√(σᵢ⁰² + ε) frozen per step (eq. 5.16's reweighting, linear in σ so the row stays
 /// quadratic). It also holds the plan of every vertex and the height of the z-fixed
 /// supports, and starts the unknowns.
-#[derive(Component, Debug, Default)]
+#[derive(Component, Debug, Default, Clone, PartialEq)]
 pub struct FieldEquilibrium {
     pub weight: f64,
     signs: Reweighting,
-}
-
-impl Clone for FieldEquilibrium {
-    fn clone(&self) -> Self {
-        Self::new(self.weight)
-    }
-}
-
-impl PartialEq for FieldEquilibrium {
-    fn eq(&self, o: &Self) -> bool {
-        self.weight == o.weight
-    }
 }
 
 impl FieldEquilibrium {
@@ -562,7 +564,7 @@ impl Constraint for FieldEquilibrium {
 /// The target of eq. 5.17: Σᵥ Aᵥ(w₁σ₁² + w₂σ₂²) with wᵢ = 1/√(σᵢ⁰² + ε) frozen per step
 /// (eq. 5.16), i.e. ∫|σ₁| + |σ₂| over the surface: the volume of a fully stressed
 /// structure times its allowable stress.
-#[derive(Component, Debug, Default)]
+#[derive(Component, Debug, Default, Clone, PartialEq)]
 pub struct FieldVolume {
     pub weight: f64,
     weights: Reweighting,
@@ -573,18 +575,6 @@ pub struct FieldVolume {
 /// stops gaining (∫|σ| 1,615 kN·m with a handle, the same at 100 steps); at 0.1–0.2 the sets
 /// stay 10⁻² off and the quad gridshell comes out heavier although ∫|σ| reads lower.
 pub const VOLUME_WEIGHT: f64 = 5e-2;
-
-impl Clone for FieldVolume {
-    fn clone(&self) -> Self {
-        Self::new(self.weight)
-    }
-}
-
-impl PartialEq for FieldVolume {
-    fn eq(&self, o: &Self) -> bool {
-        self.weight == o.weight
-    }
-}
 
 impl FieldVolume {
     pub fn new(weight: f64) -> Self {

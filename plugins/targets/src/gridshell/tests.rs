@@ -20,15 +20,7 @@ pub(crate) fn square_case(edge: f64) -> GridshellCase {
 }
 
 fn design(case: &GridshellCase) -> (bevy_app::App, Entity) {
-    let plan = case.plan().unwrap();
-    let field = HeightField::new(
-        &plan.data.mesh,
-        &plan.data.positions,
-        &plan.supports,
-        case.loads(),
-    )
-    .unwrap();
-    let start = fair::surface(&plan, &field).unwrap();
+    let (plan, field, start) = prepare(case).unwrap();
     let mut app = crate::solver_app();
     let e = spawn_design(app.world_mut(), "gridshell", start);
     app.world_mut()
@@ -56,19 +48,7 @@ fn every_set_matches_finite_differences() {
             assert!(r.max_residual > 1e-3, "{}: {r:?}", <$t>::NAME);
         )*};
     }
-    check!(
-        FitHeight,
-        FitStress,
-        StressSymmetry,
-        MetricSet,
-        EigenvalueSet,
-        EigenvectorSet,
-        StressCurvatureAlignment,
-        FieldEquilibrium,
-        FreeEdge,
-        BoundaryAlignment,
-        FieldVolume
-    );
+    with_every_term!(check);
 }
 
 /// The layout of every height-field set and the unknowns as the solver starts them.
@@ -109,15 +89,7 @@ fn rows_of<T: Constraint>(world: &World, e: Entity, x: &[f64]) -> Vec<f64> {
 }
 
 pub(crate) fn run(case: &GridshellCase) -> (MeshData, OptimalSurface) {
-    let plan = case.plan().unwrap();
-    let field = HeightField::new(
-        &plan.data.mesh,
-        &plan.data.positions,
-        &plan.supports,
-        case.loads(),
-    )
-    .unwrap();
-    let start = fair::surface(&plan, &field).unwrap();
+    let (plan, _, start) = prepare(case).unwrap();
     let opt = optimize(case, &plan, &start, |k, m| {
         if std::env::var("HF_TRACE").is_ok() {
             let mut s = format!("{k:3}");
