@@ -147,3 +147,28 @@ fn a_flat_boundary_withholds_the_comparison_and_still_gets_a_dome() {
         .fold(f64::MIN, f64::max);
     assert!(crown > 1.0, "crown {crown}");
 }
+
+#[test]
+fn bench_gridshell_prints_a_line_per_case_and_a_summary() {
+    let out = nervi(&["bench", "gridshell"]);
+    assert_success(&out);
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 4);
+    assert_eq!(lines[3]["summary"], true);
+    assert!(
+        lines[3]["worst_saving_pct"].as_f64().unwrap() >= 30.0,
+        "{}",
+        lines[3]
+    );
+    for l in &lines[..3] {
+        assert!(l["vertices"].as_u64().unwrap() > 1000, "{l}");
+        assert!(l["optimization_seconds"].as_f64().unwrap() > 0.0, "{l}");
+        assert!(
+            l["optimized"]["criteria_met_at_step"].as_u64().is_some(),
+            "{l}"
+        );
+    }
+}
