@@ -174,11 +174,7 @@ fn bad_input_gives_one_line_errors() {
 #[test]
 fn bench_prints_json_lines_with_timings() {
     let out = nervi(&["bench", "gp", "--grid", "10", "--iterations", "3"]);
-    assert_success(&out);
-    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let lines = json_lines(&out);
     assert_eq!(lines.len(), 4);
     for l in &lines[..3] {
         for key in [

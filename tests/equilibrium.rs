@@ -583,11 +583,7 @@ fn bench_with_equilibrium_prints_json_lines() {
         "--constraints",
         "planarity,equilibrium,fairness",
     ]);
-    assert_success(&out);
-    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let lines = json_lines(&out);
     assert_eq!(lines.len(), 4);
     // 81 interior vertices (the fixed boundary is held) and 100 face normals (3 each), 220
     // force densities; the loads are functions of the positions, not unknowns.

@@ -50,13 +50,8 @@ fn a_broken_case_fails_in_one_line_naming_the_file() {
         "--out-dir",
         dir.to_str().unwrap(),
     ]);
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains("broken.toml") && err.contains("no side is supported"),
-        "{err}"
-    );
-    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert_one_line_error(&out, "no side is supported");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("broken.toml"));
 }
 
 fn volume(r: &serde_json::Value, which: &str) -> f64 {
@@ -151,11 +146,7 @@ fn a_flat_boundary_withholds_the_comparison_and_still_gets_a_dome() {
 #[test]
 fn bench_gridshell_prints_a_line_per_case_and_a_summary() {
     let out = nervi(&["bench", "gridshell"]);
-    assert_success(&out);
-    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let lines = json_lines(&out);
     assert_eq!(lines.len(), 4);
     assert_eq!(lines[3]["summary"], true);
     assert!(

@@ -145,11 +145,7 @@ fn the_l_cantilever_stays_inside_its_domain() {
 #[test]
 fn bench_michell_prints_a_line_per_case_and_a_summary() {
     let out = nervi(&["bench", "michell", "--edge", "0.2357"]);
-    assert_success(&out);
-    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let lines = json_lines(&out);
     assert_eq!(lines.len(), 6);
     assert_eq!(lines[5]["summary"], true);
     for l in &lines[..5] {

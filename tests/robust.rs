@@ -112,11 +112,7 @@ fn noisy_paraboloid_40_reaches_the_criteria_within_ten_steps() {
 #[test]
 fn bench_table_dome_20_with_20_percent_noise_meets_the_criteria() {
     let out = nervi(&["bench", "gp", "--table", "--sizes", "20", "--noise", "0.2"]);
-    assert_success(&out);
-    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let lines = json_lines(&out);
     assert_eq!(lines.len(), 3, "two load pairs and the summary");
     for row in &lines[..2] {
         assert_eq!(row["size"], 20);

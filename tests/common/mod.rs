@@ -42,6 +42,15 @@ pub fn assert_success(out: &Output) {
     );
 }
 
+/// A successful run's stdout as JSON lines (the benches print one object per line).
+pub fn json_lines(out: &Output) -> Vec<serde_json::Value> {
+    assert_success(out);
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
 /// The failure is one line on stderr, no panic, exit status 1.
 pub fn assert_one_line_error(out: &Output, needle: &str) {
     let err = String::from_utf8_lossy(&out.stderr);
