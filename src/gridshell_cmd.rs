@@ -11,7 +11,8 @@
 //!    steel volumes Σ|f|ℓ/σ compared.
 //!
 //! Writes `fair.obj`, `optimized.obj`, `stress_directions.csv`, `remeshed_{optimized,fair}.obj`,
-//! `post_{optimized,fair}.{toml,obj}` and `report.json` (also printed).
+//! `post_{optimized,fair}.{toml,obj}`, `report.json` (also printed) and `report.png` (the
+//! optimized surface and both gridshells in plan, and the convergence of every solve).
 
 use crate::pipeline_cmd::{PostStage, post_optimize, write_mesh};
 use crate::scene::LoadSpec;
@@ -122,7 +123,7 @@ fn gridshell_of(
     guide: &Guide,
     case: &GridshellCase,
     post_settings: PostSettings,
-) -> Result<Value, String> {
+) -> Result<(Value, crate::pipeline_cmd::PostOptimized), String> {
     let t = Instant::now();
     eprintln!("step 2/3: remeshing the {label} surface along its principal directions");
     let settings = RemeshSettings::new(case.quad_edge);
@@ -166,7 +167,7 @@ fn gridshell_of(
         post_settings.iterations,
     )?;
     let get = |k: &str| post.metrics.get(k);
-    Ok(json!({
+    let report = json!({
         "remesh": crate::remesh_cmd::metrics_json(&remeshed.metrics),
         "remesh_seconds": remesh_s,
         "post_iterations": post.stats.iterations,
@@ -178,7 +179,8 @@ fn gridshell_of(
         "maxwell_bound_m3": get("maxwell_bound_m3"),
         "vertices": post.mesh.positions.len(),
         "faces": post.mesh.mesh.n_faces(),
-    }))
+    });
+    Ok((report, post))
 }
 
 fn fair_is_flat(fair: &MeshData) -> bool {
@@ -208,7 +210,7 @@ pub fn run(case: &GridshellCase, dir: &Path, post: PostSettings) -> Result<Value
         "step 1/3: optimized surface (table 5.1)\n{}",
         table(&opt, fair.positions.len(), fair.mesh.n_faces())
     );
-    let optimized = gridshell_of(
+    let (optimized, post_a) = gridshell_of(
         dir,
         "optimized",
         &opt.data,
@@ -220,7 +222,7 @@ pub fn run(case: &GridshellCase, dir: &Path, post: PostSettings) -> Result<Value
         case,
         post,
     )?;
-    let fairness = gridshell_of(
+    let (fairness, post_b) = gridshell_of(
         dir,
         "fair",
         &fair,
@@ -283,6 +285,16 @@ pub fn run(case: &GridshellCase, dir: &Path, post: PostSettings) -> Result<Value
         "post_closeness": post.closeness,
         "seconds": t0.elapsed().as_secs_f64(),
     });
+    crate::pipeline_plot::write_gridshell_png(
+        &dir.join("report.png"),
+        [
+            ("1. optimized surface", &opt.data),
+            ("3. optimized gridshell", &post_a.mesh),
+            ("3. fair gridshell", &post_b.mesh),
+        ],
+        &opt.per_step,
+        [&post_a.per_step, &post_b.per_step],
+    )?;
     let path = dir.join("report.json");
     std::fs::write(&path, format!("{report:#}\n"))
         .map_err(|e| format!("{}: {e}", path.display()))?;

@@ -1,5 +1,5 @@
-//! `report.png` of `nervi pipeline align`: the three stage meshes in plan and the convergence of
-//! the alignment and the post-optimization (plotters, bitmap backend).
+//! `report.png` of `nervi pipeline align` and `nervi gridshell`: three meshes in plan and the
+//! convergence of the solves (plotters, bitmap backend).
 
 use nervi_core::mesh::MeshData;
 use nervi_core::schema::Metrics;
@@ -81,6 +81,7 @@ where
     chart
         .configure_mesh()
         .x_desc("step")
+        .y_label_formatter(&|v| format!("{v:.0e}"))
         .label_style(("sans-serif", 15))
         .draw()
         .map_err(|e| e.to_string())?;
@@ -91,6 +92,9 @@ where
             .map_err(|e| e.to_string())?
             .label(*label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+        if !target.is_finite() {
+            continue;
+        }
         let n = steps.len().max(1) as f64;
         chart
             .draw_series(DashedLineSeries::new(
@@ -164,6 +168,62 @@ pub fn write_report_png(
             ),
         ],
     )?;
+    root.present()
+        .map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// `nervi gridshell`'s report: the optimized surface and both post-optimized gridshells in
+/// plan (top); the optimization's target and worst constraint sets, and each gridshell's
+/// post-optimization (bottom).
+pub fn write_gridshell_png(
+    path: &Path,
+    stages: [(&str, &MeshData); 3],
+    optimization: &[Metrics],
+    post: [&[Metrics]; 2],
+) -> Result<(), String> {
+    register_font();
+    let root = BitMapBackend::new(path, (1800, 1150)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let (top, bottom) = root.split_vertically(600);
+    for (area, (title, data)) in top.split_evenly((1, 3)).iter().zip(stages) {
+        plan_view(area, title, data)?;
+    }
+    let bottom = bottom.split_evenly((1, 3));
+    convergence(
+        &bottom[0],
+        "1. optimization",
+        optimization,
+        &[
+            (
+                "hf_stress_integral_knm",
+                "∫|σ₁| + |σ₂| dA (kN·m)",
+                BLUE,
+                f64::NAN,
+            ),
+            ("hf_equilibrium_rms", "C8 RMS", RED, f64::NAN),
+            ("hf_eigenvectors_rms", "C6 RMS", GREEN, f64::NAN),
+        ],
+    )?;
+    let criteria = [
+        (
+            "planarity_max_pct",
+            "max planarity error (%), target 2",
+            BLUE,
+            2.0,
+        ),
+        (
+            "equilibrium_mean_pct",
+            "mean equilibrium error (%), target 1",
+            RED,
+            1.0,
+        ),
+    ];
+    for (area, (title, steps)) in bottom[1..].iter().zip([
+        ("3. optimized, post-optimization", post[0]),
+        ("3. fair, post-optimization", post[1]),
+    ]) {
+        convergence(area, title, steps, &criteria)?;
+    }
     root.present()
         .map_err(|e| format!("{}: {e}", path.display()))
 }

@@ -32,6 +32,7 @@ fn case(name: &str) -> serde_json::Value {
         "remeshed_optimized.obj",
         "post_optimized.obj",
         "post_fair.obj",
+        "report.png",
     ] {
         assert!(dir.join(f).is_file(), "{f} missing");
     }

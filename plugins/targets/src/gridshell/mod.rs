@@ -64,6 +64,8 @@ pub struct OptimalSurface {
     pub seconds: f64,
     /// Per step: the stress integral and the largest set RMS.
     pub trace: Vec<(f64, f64)>,
+    /// Per step: every metric.
+    pub per_step: Vec<Metrics>,
 }
 
 /// Inserts the height-field terms on `e` with their weights; `alignment` adds C7 and
@@ -127,6 +129,7 @@ pub fn optimize(
     ));
     insert_terms(world, e, case);
     let mut trace = Vec::new();
+    let mut per_step = Vec::new();
     let stats = nervi_core::solver::solve(world, e, case.steps, |r, m| {
         let integral = m.get("hf_stress_integral_knm").unwrap_or(f64::NAN);
         let worst = SET_NAMES
@@ -134,6 +137,7 @@ pub fn optimize(
             .filter_map(|n| m.get(&format!("{n}_rms")))
             .fold(0.0, f64::max);
         trace.push((integral, worst));
+        per_step.push(m.clone());
         progress(r.iteration, m);
     })
     .map_err(|e| format!("step 1 (optimization): {e}"))?;
@@ -197,6 +201,7 @@ pub fn optimize(
         iterations: stats.iterations,
         seconds: t0.elapsed().as_secs_f64(),
         trace,
+        per_step,
     })
 }
 
