@@ -47,7 +47,7 @@ fn convergence<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
     title: &str,
     steps: &[Metrics],
-    keys: &[(&str, &str, RGBColor, f64)],
+    keys: &[Curve],
 ) -> Result<(), String>
 where
     DB::ErrorType: 'static,
@@ -115,12 +115,30 @@ where
     Ok(())
 }
 
-/// Writes the report: stage meshes in plan (top), convergence plots (bottom).
-pub fn write_report_png(
+/// One curve of a convergence plot: metric key, legend, colour, criterion (NaN: none).
+type Curve = (&'static str, &'static str, RGBColor, f64);
+
+/// The post-optimization criteria of thesis §4.5.
+const POST_CRITERIA: [Curve; 2] = [
+    (
+        "planarity_max_pct",
+        "max planarity error (%), target 2",
+        BLUE,
+        2.0,
+    ),
+    (
+        "equilibrium_mean_pct",
+        "mean equilibrium error (%), target 1",
+        RED,
+        1.0,
+    ),
+];
+
+/// Three meshes in plan (top) and one convergence plot per `(title, steps, curves)` (bottom).
+fn report_png(
     path: &Path,
     stages: [(&str, &MeshData); 3],
-    align: &[Metrics],
-    post: &[Metrics],
+    plots: &[(&str, &[Metrics], &[Curve])],
 ) -> Result<(), String> {
     register_font();
     let root = BitMapBackend::new(path, (1800, 1150)).into_drawing_area();
@@ -129,51 +147,42 @@ pub fn write_report_png(
     for (area, (title, data)) in top.split_evenly((1, 3)).iter().zip(stages) {
         plan_view(area, title, data)?;
     }
-    let bottom = bottom.split_evenly((1, 2));
-    convergence(
-        &bottom[0],
-        "1. alignment",
-        align,
-        &[
-            (
-                "alignment_mean_deg",
-                "mean misalignment (°), target 2",
-                BLUE,
-                2.0,
-            ),
-            (
-                "equilibrium_mean_pct",
-                "mean equilibrium error (%), target 1",
-                RED,
-                1.0,
-            ),
-        ],
-    )?;
-    convergence(
-        &bottom[1],
-        "3. post-optimization",
-        post,
-        &[
-            (
-                "planarity_max_pct",
-                "max planarity error (%), target 2",
-                BLUE,
-                2.0,
-            ),
-            (
-                "equilibrium_mean_pct",
-                "mean equilibrium error (%), target 1",
-                RED,
-                1.0,
-            ),
-        ],
-    )?;
+    for (area, (title, steps, curves)) in bottom.split_evenly((1, plots.len())).iter().zip(plots) {
+        convergence(area, title, steps, curves)?;
+    }
     root.present()
         .map_err(|e| format!("{}: {e}", path.display()))
 }
 
+/// `nervi pipeline align`'s report: the stage meshes in plan (top), the alignment's and the
+/// post-optimization's convergence (bottom).
+pub fn write_report_png(
+    path: &Path,
+    stages: [(&str, &MeshData); 3],
+    align: &[Metrics],
+    post: &[Metrics],
+) -> Result<(), String> {
+    let alignment = [
+        (
+            "alignment_mean_deg",
+            "mean misalignment (°), target 2",
+            BLUE,
+            2.0,
+        ),
+        POST_CRITERIA[1],
+    ];
+    report_png(
+        path,
+        stages,
+        &[
+            ("1. alignment", align, &alignment),
+            ("3. post-optimization", post, &POST_CRITERIA),
+        ],
+    )
+}
+
 /// `nervi gridshell`'s report: the optimized surface and both post-optimized gridshells in
-/// plan (top); the optimization's target and worst constraint sets, and each gridshell's
+/// plan (top); the optimization's target and two constraint sets, and each gridshell's
 /// post-optimization (bottom).
 pub fn write_gridshell_png(
     path: &Path,
@@ -181,49 +190,23 @@ pub fn write_gridshell_png(
     optimization: &[Metrics],
     post: [&[Metrics]; 2],
 ) -> Result<(), String> {
-    register_font();
-    let root = BitMapBackend::new(path, (1800, 1150)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let (top, bottom) = root.split_vertically(600);
-    for (area, (title, data)) in top.split_evenly((1, 3)).iter().zip(stages) {
-        plan_view(area, title, data)?;
-    }
-    let bottom = bottom.split_evenly((1, 3));
-    convergence(
-        &bottom[0],
-        "1. optimization",
-        optimization,
-        &[
-            (
-                "hf_stress_integral_knm",
-                "∫|σ₁| + |σ₂| dA (kN·m)",
-                BLUE,
-                f64::NAN,
-            ),
-            ("hf_equilibrium_rms", "C8 RMS", RED, f64::NAN),
-            ("hf_eigenvectors_rms", "C6 RMS", GREEN, f64::NAN),
-        ],
-    )?;
-    let criteria = [
+    let optimization_curves = [
         (
-            "planarity_max_pct",
-            "max planarity error (%), target 2",
+            "hf_stress_integral_knm",
+            "∫|σ₁| + |σ₂| dA (kN·m)",
             BLUE,
-            2.0,
+            f64::NAN,
         ),
-        (
-            "equilibrium_mean_pct",
-            "mean equilibrium error (%), target 1",
-            RED,
-            1.0,
-        ),
+        ("hf_equilibrium_rms", "C8 RMS", RED, f64::NAN),
+        ("hf_eigenvectors_rms", "C6 RMS", GREEN, f64::NAN),
     ];
-    for (area, (title, steps)) in bottom[1..].iter().zip([
-        ("3. optimized, post-optimization", post[0]),
-        ("3. fair, post-optimization", post[1]),
-    ]) {
-        convergence(area, title, steps, &criteria)?;
-    }
-    root.present()
-        .map_err(|e| format!("{}: {e}", path.display()))
+    report_png(
+        path,
+        stages,
+        &[
+            ("1. optimization", optimization, &optimization_curves),
+            ("3. optimized, post-optimization", post[0], &POST_CRITERIA),
+            ("3. fair, post-optimization", post[1], &POST_CRITERIA),
+        ],
+    )
 }
