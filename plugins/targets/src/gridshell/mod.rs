@@ -62,8 +62,6 @@ pub struct OptimalSurface {
     pub constraints: usize,
     pub iterations: usize,
     pub seconds: f64,
-    /// Per step: the stress integral and the largest set RMS.
-    pub trace: Vec<(f64, f64)>,
     /// Per step: every metric.
     pub per_step: Vec<Metrics>,
 }
@@ -128,15 +126,8 @@ pub fn optimize(
         Handles(plan.handle_targets(start)),
     ));
     insert_terms(world, e, case);
-    let mut trace = Vec::new();
     let mut per_step = Vec::new();
     let stats = nervi_core::solver::solve(world, e, case.steps, |r, m| {
-        let integral = m.get("hf_stress_integral_knm").unwrap_or(f64::NAN);
-        let worst = SET_NAMES
-            .iter()
-            .filter_map(|n| m.get(&format!("{n}_rms")))
-            .fold(0.0, f64::max);
-        trace.push((integral, worst));
         per_step.push(m.clone());
         progress(r.iteration, m);
     })
@@ -200,7 +191,6 @@ pub fn optimize(
         constraints: stats.rows,
         iterations: stats.iterations,
         seconds: t0.elapsed().as_secs_f64(),
-        trace,
         per_step,
     })
 }

@@ -137,7 +137,7 @@ fn fit_rows(
         for (k, &hk) in h.iter().enumerate() {
             p = p.l(hk, derivative(k));
         }
-        emit(p, fit_weight() / f_unit);
+        emit(p, FIT_ROWS_WEIGHT / f_unit);
     }
 }
 
@@ -146,10 +146,6 @@ fn fit_rows(
 /// third derivatives go unpenalized and the target gains less (1,133 against 999 kN·m at
 /// 40 steps).
 pub const FIT_ROWS_WEIGHT: f64 = 0.1;
-
-fn fit_weight() -> f64 {
-    FIT_ROWS_WEIGHT
-}
 
 fn c1_rows(f: &HeightField, c: &VertexCols, v: usize, fb: &FieldBlocks, emit: &mut Emit) {
     let d = |k: usize| if k < 2 { c.zg + k } else { c.zh + k - 2 };

@@ -242,10 +242,12 @@ fn bad_cases_are_named() {
 fn optimization_lowers_the_stress_integral() {
     let case = square_case(0.7);
     let (start, opt) = run(&case);
+    let integral = |m: &Metrics| m.get("hf_stress_integral_knm").unwrap();
+    let first = integral(&opt.per_step[0]);
     eprintln!(
         "{} vertices: ∫|σ| {:.2} → {:.2} kN·m in {} steps, {:.1} s",
         start.positions.len(),
-        opt.trace[0].0,
+        first,
         opt.stress_integral,
         opt.iterations,
         opt.seconds
@@ -256,9 +258,9 @@ fn optimization_lowers_the_stress_integral() {
     // Against the first step (the hydrostatic start is not in equilibrium, so its integral
     // means nothing).
     assert!(
-        opt.stress_integral < 0.8 * opt.trace[0].0,
-        "{:?}",
-        opt.trace
+        opt.stress_integral < 0.8 * first,
+        "{first} → {}",
+        opt.stress_integral
     );
 }
 
