@@ -45,6 +45,7 @@ pub fn run_gp(b: &GpBench, mut line: impl FnMut(Value)) -> Result<(), String> {
             "rows": s.rows,
             "normal_nnz": s.normal_nnz,
             "factor_nnz": s.factor_nnz,
+            "factor_flops": s.factor_flops,
         }));
         steps.push(t);
     }
@@ -83,6 +84,7 @@ pub fn run_gp(b: &GpBench, mut line: impl FnMut(Value)) -> Result<(), String> {
         "rows": s.rows,
         "normal_nnz": s.normal_nnz,
         "factor_nnz": s.factor_nnz,
+        "factor_flops": s.factor_flops,
         "steps": steps.len(),
         "factorizations": s.factorizations,
         "first_step_ms": steps.first().map(|t| t.step_ms),
@@ -196,6 +198,7 @@ pub fn run_case(
         "factorizations": s.factorizations,
         "variables": s.variables,
         "factor_nnz": s.factor_nnz,
+        "factor_flops": s.factor_flops,
         "seconds": seconds,
     }))
 }
@@ -218,20 +221,34 @@ pub fn run_table(t: &GpTable, mut line: impl FnMut(Value)) -> Result<(), String>
     Ok(())
 }
 
-/// Stress–curvature alignment steps on an elliptic dome over a disk of radius 10 m
-/// (`rings` rings of 3·`rings` vertices: 26 rings give 2,029 vertices), boundary fixed,
-/// default loads, equilibrium + alignment + closeness + fairness. One JSON line per step, then
-/// a summary with the mean step time after the first (which includes the symbolic analysis).
+/// The plan of [`run_align`]'s dome.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AlignPlan {
+    /// A disk of radius 10 m: `rings` rings of 3·`rings` vertices (26 rings: 2,029 vertices),
+    /// long thin cells near the centre.
+    Disk { rings: usize },
+    /// A 20 m square of `cells` × `cells` cells split into triangles (44: 2,025 vertices).
+    Square { cells: usize },
+}
+
+/// Stress–curvature alignment steps on an elliptic dome over an [`AlignPlan`], boundary
+/// fixed, default loads, equilibrium + alignment + closeness + fairness. One JSON line per
+/// step, then a summary with the mean step time after the first (which includes the symbolic
+/// analysis).
 pub fn run_align(
-    rings: usize,
+    plan: AlignPlan,
     iterations: usize,
     ordering: Ordering,
     mut line: impl FnMut(Value),
 ) -> Result<(), String> {
-    if rings < 2 {
-        return Err("--rings must be at least 2".into());
-    }
-    let mut data = nervi_core::mesh::primitives::disk(10.0, rings, 3 * rings);
+    use nervi_core::mesh::primitives::{disk, quad_grid, triangulate_quads};
+    let mut data = match plan {
+        AlignPlan::Disk { rings } if rings >= 2 => disk(10.0, rings, 3 * rings),
+        AlignPlan::Square { cells } if cells >= 2 => {
+            triangulate_quads(&quad_grid(cells, cells, 20.0, 20.0))
+        }
+        _ => return Err("--rings and --cells must be at least 2".into()),
+    };
     nervi_core::mesh::primitives::lift(&mut data, |x, y| {
         4.0 - 0.02 * x * x - 0.035 * y * y + 0.01 * x * y
     });
@@ -255,6 +272,7 @@ pub fn run_align(
             "step_ms": r.timings.step_ms,
             "rows_ms": r.timings.rows_ms,
             "factor_ms": r.timings.factor_ms,
+            "trials": r.trials,
             "alignment_mean_deg": mean,
             "equilibrium_mean_pct": m.get("equilibrium_mean_pct"),
         }));
@@ -265,6 +283,7 @@ pub fn run_align(
     let m = world.get::<Metrics>(e).unwrap();
     let mut summary = system_summary(vertices, ordering, s, &steps, steady);
     summary.extend(json_object(json!({
+        "plan": format!("{plan:?}"),
         "alignment_mean_deg_after_step_1": first,
         "alignment_mean_deg": m.get("alignment_mean_deg"),
         "alignment_p95_deg": m.get("alignment_p95_deg"),
@@ -291,6 +310,8 @@ fn system_summary(
         "variables": s.variables,
         "rows": s.rows,
         "factor_nnz": s.factor_nnz,
+        "factor_flops": s.factor_flops,
+        "factorizations": s.factorizations,
         "steps": steps.len(),
         "first_step_ms": steps.first(),
         "mean_step_ms": mean_over.iter().sum::<f64>() / mean_over.len().max(1) as f64,

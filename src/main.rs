@@ -141,10 +141,18 @@ enum Bench {
         #[arg(long, value_delimiter = ',', default_values_t = [0.05, 0.1, 0.2])]
         noise: Vec<f64>,
     },
-    /// Stress–curvature alignment steps on an elliptic dome over a disk (26 rings: 2,029 vertices).
+    /// Stress–curvature alignment steps on an elliptic dome over a disk (26 rings: 2,029
+    /// vertices) or a square (44 × 44 cells: 2,025 vertices).
     Align {
+        /// disk (rings of 3 × rings vertices: long, thin cells near the centre) or square (N × N
+        /// cells split into triangles).
+        #[arg(long, default_value = "disk")]
+        plan: String,
         #[arg(long, default_value_t = 26)]
         rings: usize,
+        /// Cells per side of the square plan.
+        #[arg(long, default_value_t = 44)]
+        cells: usize,
         #[arg(long, default_value_t = 10)]
         iterations: usize,
         /// auto, amd or nested_dissection.
@@ -288,13 +296,22 @@ fn run(cli: Cli) -> Result<(), String> {
         Command::Bench {
             what:
                 Bench::Align {
+                    plan,
                     rings,
+                    cells,
                     iterations,
                     ordering,
                 },
-        } => nervi::bench::run_align(rings, iterations, parse_ordering(&ordering)?, |v| {
-            println!("{v}")
-        }),
+        } => {
+            let plan = match plan.as_str() {
+                "disk" => nervi::bench::AlignPlan::Disk { rings },
+                "square" => nervi::bench::AlignPlan::Square { cells },
+                other => return Err(format!("--plan {other}: expected disk or square")),
+            };
+            nervi::bench::run_align(plan, iterations, parse_ordering(&ordering)?, |v| {
+                println!("{v}")
+            })
+        }
         Command::Bench {
             what:
                 Bench::Curvature {

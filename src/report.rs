@@ -70,6 +70,7 @@ pub fn solve_json(stats: &SolverStats, metrics: &Metrics, seconds: f64) -> Value
     o.insert("rows".into(), json!(stats.rows));
     o.insert("normal_nnz".into(), json!(stats.normal_nnz));
     o.insert("factor_nnz".into(), json!(stats.factor_nnz));
+    o.insert("factor_flops".into(), json!(stats.factor_flops));
     o.insert("epsilon".into(), json!(stats.epsilon));
     o.insert("factorizations".into(), json!(stats.factorizations));
     o.insert("merit".into(), json!(stats.merit));

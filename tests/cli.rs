@@ -194,6 +194,39 @@ fn bench_prints_json_lines_with_timings() {
     assert!(lines[3]["numeric_factor_ms"].as_f64().unwrap() > 0.0);
 }
 
+#[test]
+fn bench_align_on_a_square_plan() {
+    let out = nervi(&[
+        "bench",
+        "align",
+        "--plan",
+        "square",
+        "--cells",
+        "4",
+        "--iterations",
+        "2",
+    ]);
+    let lines = json_lines(&out);
+    assert_eq!(lines.len(), 3);
+    for l in &lines[..2] {
+        assert!(l["trials"].as_u64().unwrap() >= 1, "{l}");
+    }
+    let s = &lines[2];
+    assert_eq!(s["vertices"].as_u64(), Some(25), "{s}");
+    assert_eq!(s["plan"], "Square { cells: 4 }");
+    // Σ cⱼ² over the columns of L: at least one per non-zero, at most n per non-zero.
+    let (flops, nnz, n) = (
+        s["factor_flops"].as_f64().unwrap(),
+        s["factor_nnz"].as_f64().unwrap(),
+        s["variables"].as_f64().unwrap(),
+    );
+    assert!(flops >= nnz && flops <= n * nnz, "{flops} {nnz} {n}");
+    assert_one_line_error(
+        &nervi(&["bench", "align", "--plan", "hexagon"]),
+        "--plan hexagon",
+    );
+}
+
 /// `[analysis] curvature_radius` keeps the design's shape operators (eq. 4.3) current: after a
 /// solve they are those of the final positions, not of the input.
 #[test]

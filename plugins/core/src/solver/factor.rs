@@ -5,7 +5,7 @@ use super::sparse::SymmetricPattern;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{
-    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
+    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
     factorize_symbolic_cholesky,
 };
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
@@ -103,6 +103,25 @@ impl Factor {
         self.symbolic.len_val()
     }
 
+    /// Multiply-adds of one numeric factorization: Σⱼ cⱼ² over the column counts cⱼ of L (a
+    /// supernode of k columns over r rows below them: Σᵢ₌₁..ₖ (i + r)²).
+    pub fn flops(&self) -> f64 {
+        match self.symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(s) => s
+                .col_ptr()
+                .windows(2)
+                .map(|w| ((w[1] - w[0]) as f64).powi(2))
+                .sum(),
+            SymbolicCholeskyRaw::Supernodal(s) => (0..s.n_supernodes())
+                .map(|k| {
+                    let c = (s.supernode_end()[k] - s.supernode_begin()[k]) as f64;
+                    let r = s.supernode(k).pattern().len() as f64;
+                    c * (c + 1.0) * (2.0 * c + 1.0) / 6.0 + r * c * (c + 1.0) + r * r * c
+                })
+                .sum(),
+        }
+    }
+
     pub fn factorize(
         &mut self,
         pattern: &SymmetricPattern,
@@ -185,6 +204,23 @@ mod tests {
             // All unknowns tied to y0 = 1 up to the tiny regularization.
             assert!((y[199] - 1.0).abs() < 1e-3, "{}", y[199]);
         }
+    }
+
+    #[test]
+    fn flops_of_a_chain_and_of_a_dense_matrix() {
+        // A chain's factor is bidiagonal: 1 + 2² per column but the last.
+        let (p, _, _) = chain(200);
+        let f = Factor::analyse(&p, Ordering::Amd, false).unwrap();
+        assert_eq!(f.flops(), 199.0 * 4.0 + 1.0);
+        // A dense n × n factor: Σ_{c=1..n} c² = n(n+1)(2n+1)/6, whichever form faer picks.
+        let n = 120;
+        let mut rows = RowPattern::default();
+        rows.cols.extend(0..n as u32);
+        rows.ends.push(n as u32);
+        let p = NormalPattern::new(n, &rows);
+        let f = Factor::analyse(&p, Ordering::Amd, false).unwrap();
+        let n = n as f64;
+        assert_eq!(f.flops(), n * (n + 1.0) * (2.0 * n + 1.0) / 6.0);
     }
 
     #[test]

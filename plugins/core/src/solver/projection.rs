@@ -493,6 +493,7 @@ impl GuidedProjection {
             symbolic_ms = nnz.ms;
             self.stats.normal_nnz = nnz.normal;
             self.stats.factor_nnz = nnz.factor;
+            self.stats.factor_flops = nnz.flops;
             self.stats.symbolic_analyses += 1;
         }
         sys.fill(self.damping.epsilon2());
@@ -721,6 +722,7 @@ fn clip(y: &mut [f64], positions: usize, radius: f64) -> bool {
 struct Analysis {
     normal: usize,
     factor: usize,
+    flops: f64,
     ms: f64,
 }
 
@@ -793,6 +795,7 @@ impl System {
         let analysis = Analysis {
             normal: normal.nnz(),
             factor: factor.nnz(),
+            flops: factor.flops(),
             ms: 0.0,
         };
         self.normal = Some(normal);

@@ -159,6 +159,8 @@ pub struct SolverStats {
     pub rows: usize,
     pub normal_nnz: usize,
     pub factor_nnz: usize,
+    /// Multiply-adds of one factorization ([`crate::solver::Factor::flops`]).
+    pub factor_flops: f64,
     /// ε in use (raised above the setting by the step control or when a factorization was
     /// not positive definite).
     pub epsilon: f64,
