@@ -206,6 +206,9 @@ enum Bench {
         grid: Option<usize>,
         #[arg(long)]
         edge: Option<f64>,
+        /// Boundary band in edge lengths, or `free` (see `nervi remesh --band`).
+        #[arg(long, default_value = "1", value_parser = nervi::remesh_cmd::parse_band)]
+        band: nervi::remesh_cmd::Band,
     },
 }
 
@@ -345,12 +348,18 @@ fn run(cli: Cli) -> Result<(), String> {
             nervi::bench::run_export(grid, |v| println!("{v}"))
         }
         Command::Bench {
-            what: Bench::Remesh { roof, grid, edge },
+            what:
+                Bench::Remesh {
+                    roof,
+                    grid,
+                    edge,
+                    band,
+                },
         } => {
             let (n, h) = roof.defaults();
             println!(
                 "{}",
-                nervi::remesh_cmd::bench(roof, grid.unwrap_or(n), edge.unwrap_or(h))?
+                nervi::remesh_cmd::bench(roof, grid.unwrap_or(n), edge.unwrap_or(h), band)?
             );
             Ok(())
         }

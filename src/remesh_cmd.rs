@@ -32,9 +32,10 @@ pub struct RemeshArgs {
     #[arg(long)]
     pub radius: Option<f64>,
     /// Width of the boundary-aligned band of the cross field, in edge lengths (0: only the
-    /// faces on the boundary).
-    #[arg(long, default_value_t = 1.0)]
-    pub band: f64,
+    /// faces on the boundary), or `free`: no band, the lattice crosses the boundary at the
+    /// field's angle (cut cells there stay triangles or pentagons).
+    #[arg(long, default_value = "1", value_parser = parse_band)]
+    pub band: Band,
     /// Only quads (default: quad-dominant).
     #[arg(long)]
     pub pure_quad: bool,
@@ -48,6 +49,20 @@ pub struct RemeshArgs {
     /// Write the metrics as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
+}
+
+/// `--band`: a width in edge lengths, or `None` for a free boundary.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Band(pub Option<f64>);
+
+pub fn parse_band(s: &str) -> Result<Band, String> {
+    if s == "free" {
+        return Ok(Band(None));
+    }
+    match s.parse::<f64>() {
+        Ok(b) if b >= 0.0 && b.is_finite() => Ok(Band(Some(b))),
+        _ => Err(format!("`{s}`: a band width (edge lengths, ≥ 0) or `free`")),
+    }
 }
 
 pub fn run(args: RemeshArgs) -> Result<(), String> {
@@ -86,7 +101,7 @@ pub fn run(args: RemeshArgs) -> Result<(), String> {
     };
     let mut settings = RemeshSettings::new(args.edge);
     settings.pure_quad = args.pure_quad;
-    settings.boundary_band = Some(args.band);
+    settings.boundary_band = args.band.0;
     let result = run_plugin(&mut app, source, guide, settings)?;
     print!("{}", result.metrics);
     if let Some(path) = &args.out {
@@ -304,7 +319,7 @@ const DEFINED_ANISOTROPY: f64 = 0.5;
 /// alignment against the roof's exact principal directions (`exact_alignment_*`: edges more
 /// than one edge length inside the plan's bounding box, where the relative anisotropy is at
 /// least 0.5).
-pub fn bench(roof: BenchRoof, n: usize, edge: f64) -> Result<Value, String> {
+pub fn bench(roof: BenchRoof, n: usize, edge: f64, band: Band) -> Result<Value, String> {
     if n == 0 {
         return Err("--grid must be positive".into());
     }
@@ -315,7 +330,10 @@ pub fn bench(roof: BenchRoof, n: usize, edge: f64) -> Result<Value, String> {
         &data,
         &Guide::Curvature { radius: None },
         &[],
-        &RemeshSettings::new(edge),
+        &RemeshSettings {
+            boundary_band: band.0,
+            ..RemeshSettings::new(edge)
+        },
     )
     .map_err(|e| e.to_string())?;
     let seconds = start.elapsed().as_secs_f64();
@@ -330,6 +348,7 @@ pub fn bench(roof: BenchRoof, n: usize, edge: f64) -> Result<Value, String> {
     });
     let mut v = metrics_json(&r.metrics);
     v["roof"] = json!(format!("{roof:?}").to_lowercase());
+    v["band"] = json!(band.0);
     v["input_triangles"] = json!(triangles);
     v["total_seconds"] = json!(seconds);
     v["exact_alignment_mean_deg"] = json!(exact.mean_deg);

@@ -277,6 +277,42 @@ fn bench_remesh_prints_one_json_object() {
     assert!(v["quad_fraction"].as_f64().unwrap() > 0.9, "{v}");
 }
 
+/// The wave roof with a free boundary (`--band free`): the lattice crosses the boundary at the
+/// field's angle, so the interior edges follow the guide within the targets (measured
+/// 3.8° mean, 10.9° p95 over 870 edges), but the cells the boundary cuts obliquely stay
+/// triangles: 95.4 % quads against the 97 % target (with the default band of one edge length:
+/// 96.5 % quads and 15.4° p95 — the band's turn from the boundary to the principal net).
+#[test]
+fn bench_remesh_wave_roof_with_a_free_boundary() {
+    let out = nervi(&["bench", "remesh", "--roof", "wave", "--band", "free"]);
+    assert_success(&out);
+    let w: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    println!("wave roof, free boundary: {w}");
+    let f = |k: &str| w[k].as_f64().unwrap();
+    assert!(w["band"].is_null(), "{w}");
+    assert!(f("alignment_edges") > 700.0, "{w}");
+    assert!(f("alignment_mean_deg") <= 5.0, "{w}");
+    assert!(f("alignment_p95_deg") <= 12.0, "{w}");
+    assert!(f("quad_fraction") >= 0.95, "{w}");
+    assert!(f("hausdorff_relative") <= 0.005, "{w}");
+    assert_eq!(w["flipped_faces"].as_u64(), Some(0), "{w}");
+}
+
+#[test]
+fn band_must_be_a_width_or_free() {
+    for bad in ["-1", "wide", "NaN"] {
+        let band = format!("--band={bad}");
+        let out = nervi(&["bench", "remesh", "--grid", "10", &band]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{bad}: {err}");
+        assert!(
+            err.contains("a band width (edge lengths, ≥ 0) or `free`"),
+            "{bad}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
 /// The alignment against exact principal directions: on the paraboloid roof it agrees with
 /// the guide's figures (the measure is right); on the wave roof (nine umbilics, directions
 /// turning up to 40° a metre between them) it is the remeshing issue's open gap, measured

@@ -22,9 +22,10 @@ pub struct RemeshMetrics {
     pub singular_vertices: usize,
     /// Cones of the designed cross field (interior vertices of the working mesh).
     pub field_cones: usize,
-    /// Angle between edges and the nearest guide direction at their midpoints, over edges
-    /// where the guide is confident, outside the boundary band and away from the field's
-    /// cones (degrees).
+    /// Angle between edges and the nearest guide direction at their midpoints, over the
+    /// interior edges (no vertex on the boundary: a boundary edge follows the boundary, and
+    /// one to a boundary vertex is cut by it) where the guide is confident, outside the
+    /// boundary band and away from the field's cones (degrees).
     pub alignment_mean_deg: f64,
     pub alignment_p95_deg: f64,
     pub alignment_max_deg: f64,
@@ -119,7 +120,9 @@ pub fn compute(out: &MeshData, input: &MeshData, reference: &AlignmentReference)
             .cones
             .iter()
             .any(|c| c.distance(mid) < reference.cone_radius);
-        if reference.guide_weight[f] >= CONFIDENT && !reference.in_band[f] && !near_cone {
+        let interior = !m.is_boundary_vertex(a) && !m.is_boundary_vertex(b);
+        if interior && reference.guide_weight[f] >= CONFIDENT && !reference.in_band[f] && !near_cone
+        {
             guide_angles.push(cross_angle(d, reference.guide[f], n).to_degrees());
         }
     }
