@@ -85,11 +85,11 @@ fn bundled_meshes_match_their_generators() {
     check_bundled(bundled_meshes());
 }
 
-/// Runs `nervi pipeline align` on a bundled roof; returns report.json.
-fn pipeline(name: &str, edge: &str) -> serde_json::Value {
-    let out = tmp(&format!("pipeline_{name}"));
+/// Runs `nervi pipeline align` on a bundled roof (with `extra` arguments); returns report.json.
+fn pipeline(name: &str, edge: &str, extra: &[&str]) -> serde_json::Value {
+    let out = tmp(&format!("pipeline_{name}{}", extra.join("_")));
     let scene = format!("assets/scenes/align_{name}.toml");
-    let run = nervi(&[
+    let mut args = vec![
         "pipeline",
         "align",
         &scene,
@@ -97,7 +97,9 @@ fn pipeline(name: &str, edge: &str) -> serde_json::Value {
         edge,
         "--out-dir",
         out.to_str().unwrap(),
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let run = nervi(&args);
     assert_success(&run);
     for f in [
         "aligned.obj",
@@ -122,10 +124,25 @@ fn pipeline(name: &str, edge: &str) -> serde_json::Value {
 /// criteria of §4.5 (max planarity < 2 %, mean equilibrium < 1 %) within 10 steps, and the
 /// three end below 2° mean misalignment in 20 iterations (the free-edge roof stalled at ~8°
 /// before the alignment's tangential rows).
+/// With a free boundary the quad lattice crosses the bulb's base at the aligned directions'
+/// angle; its post-optimization still meets the criteria (the elliptic dome's and the
+/// free-edge roof's do not: after 10 steps their worst faces are 10.8 % and 27.8 % off planar,
+/// the mean 0.35 % and 0.56 %; with the default band both meet them by step 5).
+#[test]
+fn pipeline_with_a_free_boundary_on_the_bulb() {
+    let r = pipeline("bulb", "1.2", &["--band", "free"]);
+    assert!(r["remesh"]["band"].is_null(), "{}", r["remesh"]);
+    let m = &r["remesh"]["metrics"];
+    assert!(m["quad_fraction"].as_f64().unwrap() >= 0.95, "{m}");
+    let met = r["post"]["criteria_met_at_step"].as_u64();
+    assert!(met.is_some_and(|k| k <= 10), "{}", r["post"]);
+}
+
 #[test]
 fn pipeline_meets_the_thesis_criteria_on_the_bundled_roofs() {
     for name in ["elliptic_dome", "free_edge", "bulb"] {
-        let r = pipeline(name, "1.2");
+        let r = pipeline(name, "1.2", &[]);
+        assert_eq!(r["remesh"]["band"], 1.0, "{name}");
         let align = &r["align"]["metrics"];
         let mean = align["alignment_mean_deg"].as_f64().unwrap();
         let first = r["align"]["trace"]["alignment_mean_deg"][0]
