@@ -333,6 +333,12 @@ fn bench_remesh_measures_against_exact_principal_directions() {
         (f(&p, "exact_alignment_mean_deg") - f(&p, "alignment_mean_deg")).abs() < 1.0,
         "{p}"
     );
+    // Against its own cross field, band and boundary edges included (1.2° p95 measured).
+    assert!(f(&p, "field_alignment_p95_deg") <= 3.0, "{p}");
+    assert!(
+        f(&p, "field_alignment_p95_deg") >= f(&p, "field_alignment_mean_deg"),
+        "{p}"
+    );
     let w = run(&["bench", "remesh", "--roof", "wave"]);
     println!("wave roof: {w}");
     assert_eq!(w["roof"], "wave");

@@ -31,8 +31,10 @@ pub struct RemeshMetrics {
     pub alignment_max_deg: f64,
     /// Number of edges the alignment figures are taken over.
     pub alignment_edges: usize,
-    /// Mean angle between all edges and the designed cross field (degrees).
+    /// Mean and 95th percentile of the angle between all edges and the designed cross field
+    /// (degrees): how well the lattice follows the field it was made from, band included.
     pub field_alignment_mean_deg: f64,
+    pub field_alignment_p95_deg: f64,
     pub edge_length_mean: f64,
     /// Standard deviation / mean of the edge lengths.
     pub edge_length_cv: f64,
@@ -57,6 +59,7 @@ impl std::fmt::Display for RemeshMetrics {
             f,
             "vertices {}\nfaces {}\nquad fraction {:.2} %\nsingular vertices {}\nfield cones {}\n\
              alignment mean / p95 / max {:.2} / {:.2} / {:.2} ° ({} edges)\n\
+             field alignment mean / p95 {:.2} / {:.2} °\n\
              edge length mean {:.4}, cv {:.3}\nmin / max corner angle {:.1} / {:.1} °\n\
              Hausdorff {:.3} % of the diagonal\nflipped faces {}\nfolded vertices {}\n\
              time {:.2} s\n",
@@ -69,6 +72,8 @@ impl std::fmt::Display for RemeshMetrics {
             m.alignment_p95_deg,
             m.alignment_max_deg,
             m.alignment_edges,
+            m.field_alignment_mean_deg,
+            m.field_alignment_p95_deg,
             m.edge_length_mean,
             m.edge_length_cv,
             m.min_corner_angle_deg,
@@ -105,7 +110,7 @@ pub fn compute(out: &MeshData, input: &MeshData, reference: &AlignmentReference)
     let lengths: Vec<f64> = (0..m.n_edges()).map(|e| m.edge_length(p, e)).collect();
     let mean = lengths.iter().sum::<f64>() / lengths.len().max(1) as f64;
     let var = lengths.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / lengths.len().max(1) as f64;
-    let (mut guide_angles, mut field_sum) = (Vec::new(), 0.0);
+    let (mut guide_angles, mut field_angles) = (Vec::new(), Vec::new());
     for e in 0..m.n_edges() {
         let [a, b] = m.edge(e);
         let mid = 0.5 * (p[a] + p[b]);
@@ -115,7 +120,7 @@ pub fn compute(out: &MeshData, input: &MeshData, reference: &AlignmentReference)
         let f = c.triangle;
         let n = reference.normals[f];
         let d = p[b] - p[a];
-        field_sum += cross_angle(d, reference.field[f], n).to_degrees();
+        field_angles.push(cross_angle(d, reference.field[f], n).to_degrees());
         let near_cone = reference
             .cones
             .iter()
@@ -161,7 +166,9 @@ pub fn compute(out: &MeshData, input: &MeshData, reference: &AlignmentReference)
         alignment_p95_deg: al_p95,
         alignment_max_deg: al_max,
         alignment_edges: n_al,
-        field_alignment_mean_deg: field_sum / m.n_edges().max(1) as f64,
+        field_alignment_mean_deg: field_angles.iter().sum::<f64>()
+            / field_angles.len().max(1) as f64,
+        field_alignment_p95_deg: percentile(&mut field_angles, 0.95),
         edge_length_mean: mean,
         edge_length_cv: var.sqrt() / mean.max(f64::MIN_POSITIVE),
         min_corner_angle_deg: min_angle,
