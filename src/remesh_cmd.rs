@@ -458,6 +458,7 @@ pub fn metrics_json(m: &RemeshMetrics) -> Value {
         "alignment_edges": m.alignment_edges,
         "field_alignment_mean_deg": m.field_alignment_mean_deg,
         "field_alignment_p95_deg": m.field_alignment_p95_deg,
+        "largest_filled_hole": m.largest_filled_hole,
         "edge_length_mean": m.edge_length_mean,
         "edge_length_cv": m.edge_length_cv,
         "min_corner_angle_deg": m.min_corner_angle_deg,

@@ -298,6 +298,29 @@ fn bench_remesh_wave_roof_with_a_free_boundary() {
     assert_eq!(w["flipped_faces"].as_u64(), Some(0), "{w}");
 }
 
+/// The bulb at 1 m: around the field's cone at its pole the extraction leaves a hole of 33
+/// edges. Two lattice points there, 36 mm apart on different faces, used to be welded into a
+/// pinched vertex (an error); now the hole is closed by a patch of quads, which the metrics
+/// report, and the surface stays covered.
+#[test]
+fn bulb_pole_hole_is_closed_and_reported() {
+    let json_path = tmp("bulb_pole.json");
+    let out = nervi(&[
+        "remesh",
+        "assets/meshes/align_bulb.obj",
+        "--edge",
+        "1.0",
+        "--json",
+        json_path.to_str().unwrap(),
+    ]);
+    assert_success(&out);
+    let m = json(&json_path);
+    assert!(m["hausdorff_relative"].as_f64().unwrap() <= 0.005, "{m}");
+    assert!(m["largest_filled_hole"].as_u64().unwrap() > 16, "{m}");
+    assert_eq!(m["flipped_faces"].as_u64(), Some(0), "{m}");
+    assert!(m["quad_fraction"].as_f64().unwrap() >= 0.95, "{m}");
+}
+
 #[test]
 fn band_must_be_a_width_or_free() {
     for bad in ["-1", "wide", "NaN"] {

@@ -396,7 +396,9 @@ pub fn compact(ex: Extracted) -> Result<Extracted, RemeshError> {
 
 /// Merges output vertices closer than `tol` (two clusters projected onto the same boundary
 /// point, e.g. both onto a corner): the merged vertex keeps the corner's position and all
-/// flags and members; faces drop repeated vertices, and those left with fewer than three.
+/// flags and members; faces drop repeated vertices, and those left with fewer than three. A
+/// merge that joins two fans of faces at one vertex (a bow-tie) keeps the larger fan; the
+/// hole the others leave is filled later like any gap.
 pub fn weld(ex: &mut Extracted, tol: f64) {
     let n = ex.positions.len();
     let cell = |x: DVec3| {
@@ -407,6 +409,19 @@ pub fn weld(ex: &mut Extracted, tol: f64) {
     for v in 0..n {
         grid.entry(cell(ex.positions[v])).or_default().push(v);
     }
+    let mut faces_of: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for (f, face) in ex.faces.iter().enumerate() {
+        for &v in face {
+            faces_of[v].push(f);
+        }
+    }
+    // Inside, only vertices of one face merge: two of different faces are the same lattice
+    // point reached on two sheets around a cone, and merging them would pinch the surface.
+    let may_merge = |u: usize, v: usize| {
+        ex.on_boundary[u]
+            || ex.on_boundary[v]
+            || faces_of[u].iter().any(|f| faces_of[v].contains(f))
+    };
     let mut uf = UnionFind((0..n).collect());
     for v in 0..n {
         let (x, y, z) = cell(ex.positions[v]);
@@ -414,7 +429,7 @@ pub fn weld(ex: &mut Extracted, tol: f64) {
             .flat_map(|i| (-1..=1).flat_map(move |j| (-1..=1).map(move |k| (x + i, y + j, z + k))))
         {
             for &u in grid.get(&key).map_or(&[][..], Vec::as_slice) {
-                if u < v && ex.positions[u].distance(ex.positions[v]) < tol {
+                if u < v && ex.positions[u].distance(ex.positions[v]) < tol && may_merge(u, v) {
                     uf.union(u, v);
                 }
             }
@@ -424,6 +439,7 @@ pub fn weld(ex: &mut Extracted, tol: f64) {
     if root.iter().enumerate().all(|(v, &r)| v == r) {
         return;
     }
+
     for (v, &r) in root.iter().enumerate() {
         if r != v {
             if ex.corner[v] && !ex.corner[r] {
@@ -444,6 +460,7 @@ pub fn weld(ex: &mut Extracted, tol: f64) {
         let distinct: HashSet<usize> = f.iter().copied().collect();
         f.len() >= 3 && distinct.len() == f.len()
     });
+    ex.faces = manifold_faces(n, std::mem::take(&mut ex.faces));
 }
 
 /// A corner sharper than this (degrees) is a spike: the face runs out along a line and back.

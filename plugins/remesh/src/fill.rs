@@ -17,15 +17,24 @@ use nervi_core::mesh::PolyMesh;
 /// An output boundary edge whose input arc is longer than this times its chord cuts across
 /// the input boundary.
 const GAP_RATIO: f64 = 1.3;
-/// Largest interior hole (in edges) closed by one face.
-const MAX_HOLE: usize = 16;
+/// Largest interior hole (in edges) closed by one face: the largest polygon the cleanup's
+/// split program takes (`MAX_SPLIT_DEGREE`). A larger one is an error (`check_no_holes`).
+const MAX_HOLE: usize = 64;
 /// Output boundary vertices closer than this (× h) to the input boundary are moved onto it
 /// rather than joined to it by slivers.
 const SNAP: f64 = 0.3;
 
-/// Fills boundary gaps and small holes of `ex` (positions already on the surface, every
-/// vertex used by a face). Returns the number of faces added.
-pub fn fill_gaps(ex: &mut Extracted, surface: &Surface, h: f64) -> Result<usize, RemeshError> {
+/// What a fill added: faces, and the edges of the largest hole it closed by one face (0:
+/// none; a large one becomes a patch of quads coarser than the lattice).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Filled {
+    pub faces: usize,
+    pub largest_hole: usize,
+}
+
+/// Fills boundary gaps and holes of `ex` (positions already on the surface, every vertex used
+/// by a face).
+pub fn fill_gaps(ex: &mut Extracted, surface: &Surface, h: f64) -> Result<Filled, RemeshError> {
     let mesh = mesh_of(ex, "filling gaps")?;
     let before = ex.faces.len();
     for &v in mesh.boundary_loops().iter().flatten() {
@@ -41,9 +50,11 @@ pub fn fill_gaps(ex: &mut Extracted, surface: &Surface, h: f64) -> Result<usize,
     }
     // Holes and gaps in loop order (the cleanup's greedy passes see faces in this order).
     let hole = holes(ex, surface, mesh.boundary_loops(), h);
+    let mut largest_hole = 0;
     for (lp, hole) in mesh.boundary_loops().iter().zip(hole) {
         if hole {
             close_loop(ex, lp);
+            largest_hole = largest_hole.max(lp.len());
             continue;
         }
         let on: Vec<usize> = (0..lp.len()).filter(|&k| ex.on_boundary[lp[k]]).collect();
@@ -65,7 +76,10 @@ pub fn fill_gaps(ex: &mut Extracted, surface: &Surface, h: f64) -> Result<usize,
         // Any fill face that still conflicts is dropped (new faces come last).
         ex.faces = manifold_faces(ex.positions.len(), std::mem::take(&mut ex.faces));
     }
-    Ok(ex.faces.len().saturating_sub(before))
+    Ok(Filled {
+        faces: ex.faces.len().saturating_sub(before),
+        largest_hole,
+    })
 }
 
 /// The output's topology; a failure here is a bug upstream, reported, not skipped.
@@ -74,15 +88,40 @@ fn mesh_of(ex: &Extracted, before: &str) -> Result<PolyMesh, RemeshError> {
         .map_err(|e| RemeshError::Extraction(format!("before {before}: {e}")))
 }
 
-/// Closes the small holes of `ex` (e.g. left by the cleanup); returns the faces added.
-pub fn close_holes(ex: &mut Extracted, surface: &Surface, h: f64) -> Result<usize, RemeshError> {
+/// Closes the holes of `ex` (e.g. left by the cleanup).
+pub fn close_holes(ex: &mut Extracted, surface: &Surface, h: f64) -> Result<Filled, RemeshError> {
     let mesh = mesh_of(ex, "closing holes")?;
-    let before = ex.faces.len();
+    let mut filled = Filled::default();
     let hole = holes(ex, surface, mesh.boundary_loops(), h);
     for (lp, _) in mesh.boundary_loops().iter().zip(hole).filter(|(_, h)| *h) {
         close_loop(ex, lp);
+        filled.faces += 1;
+        filled.largest_hole = filled.largest_hole.max(lp.len());
     }
-    Ok(ex.faces.len() - before)
+    Ok(filled)
+}
+
+/// Fails if `ex` has a boundary loop that runs along no input boundary loop: a part of the
+/// input the remesh did not cover.
+pub fn check_no_holes(ex: &Extracted, surface: &Surface, h: f64) -> Result<(), RemeshError> {
+    let mesh = mesh_of(ex, "the hole check")?;
+    let loops = mesh.boundary_loops();
+    for (lp, _) in loops
+        .iter()
+        .zip(hole_loops(ex, surface, loops, h))
+        .filter(|(_, h)| *h)
+    {
+        let centre = lp.iter().map(|&v| ex.positions[v]).sum::<DVec3>() / lp.len() as f64;
+        return Err(RemeshError::Extraction(format!(
+            "a hole of {} edges around ({:.3}, {:.3}, {:.3}) stays uncovered; a smaller edge \
+             length may resolve the field there",
+            lp.len(),
+            centre.x,
+            centre.y,
+            centre.z
+        )));
+    }
+    Ok(())
 }
 
 /// The face that closes a boundary loop (which runs the other way round).
@@ -90,9 +129,18 @@ fn close_loop(ex: &mut Extracted, lp: &[usize]) {
     ex.faces.push(lp.iter().rev().copied().collect());
 }
 
-/// Per output boundary loop: whether it is a hole, i.e. small and not the loop that runs
-/// along an input boundary loop (the one with the most length on it).
+/// Per output boundary loop: whether it is a hole small enough to close by one face.
 fn holes(ex: &Extracted, surface: &Surface, loops: &[Vec<usize>], h: f64) -> Vec<bool> {
+    hole_loops(ex, surface, loops, h)
+        .into_iter()
+        .zip(loops)
+        .map(|(hole, lp)| hole && lp.len() <= MAX_HOLE)
+        .collect()
+}
+
+/// Per output boundary loop: whether it is a hole, i.e. not the loop that runs along an input
+/// boundary loop (the one with the most length on it).
+fn hole_loops(ex: &Extracted, surface: &Surface, loops: &[Vec<usize>], h: f64) -> Vec<bool> {
     // (input loop, length on it) per output loop.
     let along: Vec<Option<(usize, f64)>> = loops
         .iter()
@@ -121,7 +169,7 @@ fn holes(ex: &Extracted, surface: &Surface, loops: &[Vec<usize>], h: f64) -> Vec
                     .enumerate()
                     .all(|(j, o)| j == k || o.is_none_or(|(m, other)| m != l || other < len))
             });
-            loops[k].len() <= MAX_HOLE && !main
+            !main
         })
         .collect()
 }

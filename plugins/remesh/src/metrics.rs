@@ -48,6 +48,9 @@ pub struct RemeshMetrics {
     /// Interior vertices whose faces fold over each other (see [`is_folded`]): overlaps that
     /// keep every face the right way up.
     pub folded_vertices: usize,
+    /// Edges of the largest hole the extraction left that was closed by one face and split
+    /// into quads (0: none): a patch coarser than the lattice, typically around a cone.
+    pub largest_filled_hole: usize,
     pub seconds: f64,
 }
 
@@ -62,6 +65,7 @@ impl std::fmt::Display for RemeshMetrics {
              field alignment mean / p95 {:.2} / {:.2} °\n\
              edge length mean {:.4}, cv {:.3}\nmin / max corner angle {:.1} / {:.1} °\n\
              Hausdorff {:.3} % of the diagonal\nflipped faces {}\nfolded vertices {}\n\
+             largest filled hole {} edges\n\
              time {:.2} s\n",
             m.vertices,
             m.faces,
@@ -81,6 +85,7 @@ impl std::fmt::Display for RemeshMetrics {
             100.0 * m.hausdorff_relative,
             m.flipped_faces,
             m.folded_vertices,
+            m.largest_filled_hole,
             m.seconds
         )
     }
@@ -176,6 +181,7 @@ pub fn compute(out: &MeshData, input: &MeshData, reference: &AlignmentReference)
         hausdorff_relative: hausdorff(out, input, reference.tree) / input.diagonal(),
         flipped_faces: flipped,
         folded_vertices: (0..m.n_vertices()).filter(|&v| is_folded(m, p, v)).count(),
+        largest_filled_hole: 0,
         seconds: 0.0,
     }
 }

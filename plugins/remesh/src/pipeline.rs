@@ -13,7 +13,7 @@ use crate::extract::{
 use crate::field::{
     CrossField, FaceGuide, FieldSettings, boundary_band, design_cross_field, vertex_directions,
 };
-use crate::fill::{close_holes, fill_gaps};
+use crate::fill::{check_no_holes, close_holes, fill_gaps};
 use crate::guide::{Guide, face_guide};
 use crate::metrics::{AlignmentReference, RemeshMetrics, compute, is_folded, triangles};
 use crate::position::{LatticeFrames, Pin, solve_positions};
@@ -265,16 +265,18 @@ pub fn remesh_with_progress(
     ex.faces = remove_spikes(&ex.positions, &ex.corner, std::mem::take(&mut ex.faces));
     weld(&mut ex, WELD * h);
     let mut ex = compact(ex)?;
-    fill_gaps(&mut ex, &surface, h)?;
+    let gaps = fill_gaps(&mut ex, &surface, h)?;
     // Shapes settle before the cleanup judges them (filled gaps start as rough triangles).
     if let Ok(d) = MeshData::new(ex.positions.clone(), &ex.faces) {
         ex.positions = relax(d, &ex, &surface, s.relax, None).positions;
     }
     let mut ex = clean_up(ex, &surface, h, max_degree)?;
-    if close_holes(&mut ex, &surface, h)? > 0 {
+    let holes = close_holes(&mut ex, &surface, h)?;
+    if holes.faces > 0 {
         ex = clean_up(ex, &surface, h, max_degree)?;
     }
-    // (`clean_up` ends with a weld and a compaction.)
+    // (`clean_up` ends with a weld and a compaction.) Nothing of the input may be lost.
+    check_no_holes(&ex, &surface, h)?;
     if s.pure_quad {
         ex = split_into_quads(ex, &surface);
     }
@@ -299,6 +301,7 @@ pub fn remesh_with_progress(
         cone_radius: CONE_RADIUS * h,
     };
     let mut metrics = compute(&data, &w.data, &reference);
+    metrics.largest_filled_hole = gaps.largest_hole.max(holes.largest_hole);
     metrics.seconds = start.elapsed().as_secs_f64();
     Ok(RemeshOutput {
         data,
