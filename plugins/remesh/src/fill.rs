@@ -106,22 +106,22 @@ pub fn close_holes(ex: &mut Extracted, surface: &Surface, h: f64) -> Result<Fill
 pub fn check_no_holes(ex: &Extracted, surface: &Surface, h: f64) -> Result<(), RemeshError> {
     let mesh = mesh_of(ex, "the hole check")?;
     let loops = mesh.boundary_loops();
-    for (lp, _) in loops
+    let open = loops
         .iter()
         .zip(hole_loops(ex, surface, loops, h))
-        .filter(|(_, h)| *h)
-    {
-        let centre = lp.iter().map(|&v| ex.positions[v]).sum::<DVec3>() / lp.len() as f64;
-        return Err(RemeshError::Extraction(format!(
-            "a hole of {} edges around ({:.3}, {:.3}, {:.3}) stays uncovered; a smaller edge \
-             length may resolve the field there",
-            lp.len(),
-            centre.x,
-            centre.y,
-            centre.z
-        )));
-    }
-    Ok(())
+        .find_map(|(lp, hole)| hole.then_some(lp));
+    let Some(lp) = open else {
+        return Ok(());
+    };
+    let centre = lp.iter().map(|&v| ex.positions[v]).sum::<DVec3>() / lp.len() as f64;
+    Err(RemeshError::Extraction(format!(
+        "a hole of {} edges around ({:.3}, {:.3}, {:.3}) stays uncovered; a smaller edge \
+         length may resolve the field there",
+        lp.len(),
+        centre.x,
+        centre.y,
+        centre.z
+    )))
 }
 
 /// The face that closes a boundary loop (which runs the other way round).
