@@ -254,6 +254,18 @@ fn bad_remesh_requests_are_one_line_errors() {
             ],
             "no/such/dir/out.obj: cannot write",
         ),
+        (
+            // No confident curvature direction anywhere and a free boundary: nothing to follow.
+            vec![
+                "remesh",
+                "assets/meshes/smooth_saddle.obj",
+                "--edge",
+                "1",
+                "--band",
+                "free",
+            ],
+            "no confident direction and there is no boundary to align to (a boundary band",
+        ),
     ] {
         let out = nervi(&args);
         let err = String::from_utf8_lossy(&out.stderr);

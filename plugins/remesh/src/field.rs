@@ -225,7 +225,9 @@ pub fn design_cross_field(
     }
     if !fixed.iter().any(|&x| x) && weight.iter().all(|&w| w == 0.0) {
         return Err(RemeshError::DegenerateField(
-            "the guide has no confident direction and there is no boundary to align to".into(),
+            "the guide has no confident direction and there is no boundary to align to (a \
+             boundary band gives the field the boundary to follow)"
+                .into(),
         ));
     }
     let lambda = 1.0 / (settings.smoothing * settings.smoothing);
