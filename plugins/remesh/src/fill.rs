@@ -17,8 +17,11 @@ use nervi_core::mesh::PolyMesh;
 /// An output boundary edge whose input arc is longer than this times its chord cuts across
 /// the input boundary.
 const GAP_RATIO: f64 = 1.3;
-/// Largest interior hole (in edges) closed by one face: the largest polygon the cleanup's
-/// split program takes (`MAX_SPLIT_DEGREE`). A larger one is an error (`check_no_holes`).
+/// Largest interior hole (in edges) closed by one face while the boundary gaps are filled: a
+/// larger loop may still be a boundary the gap filling reaches.
+const MAX_HOLE_BEFORE_GAPS: usize = 16;
+/// Largest hole closed by one face once the gaps are filled: the largest polygon the cleanup's
+/// split program takes (`MAX_SPLIT_DEGREE`). One left larger is an error (`check_no_holes`).
 const MAX_HOLE: usize = 64;
 /// Output boundary vertices closer than this (× h) to the input boundary are moved onto it
 /// rather than joined to it by slivers.
@@ -49,7 +52,7 @@ pub fn fill_gaps(ex: &mut Extracted, surface: &Surface, h: f64) -> Result<Filled
         }
     }
     // Holes and gaps in loop order (the cleanup's greedy passes see faces in this order).
-    let hole = holes(ex, surface, mesh.boundary_loops(), h);
+    let hole = holes(ex, surface, mesh.boundary_loops(), h, MAX_HOLE_BEFORE_GAPS);
     let mut largest_hole = 0;
     for (lp, hole) in mesh.boundary_loops().iter().zip(hole) {
         if hole {
@@ -92,7 +95,7 @@ fn mesh_of(ex: &Extracted, before: &str) -> Result<PolyMesh, RemeshError> {
 pub fn close_holes(ex: &mut Extracted, surface: &Surface, h: f64) -> Result<Filled, RemeshError> {
     let mesh = mesh_of(ex, "closing holes")?;
     let mut filled = Filled::default();
-    let hole = holes(ex, surface, mesh.boundary_loops(), h);
+    let hole = holes(ex, surface, mesh.boundary_loops(), h, MAX_HOLE);
     for (lp, _) in mesh.boundary_loops().iter().zip(hole).filter(|(_, h)| *h) {
         close_loop(ex, lp);
         filled.faces += 1;
@@ -129,12 +132,12 @@ fn close_loop(ex: &mut Extracted, lp: &[usize]) {
     ex.faces.push(lp.iter().rev().copied().collect());
 }
 
-/// Per output boundary loop: whether it is a hole small enough to close by one face.
-fn holes(ex: &Extracted, surface: &Surface, loops: &[Vec<usize>], h: f64) -> Vec<bool> {
+/// Per output boundary loop: whether it is a hole of at most `max` edges.
+fn holes(ex: &Extracted, surface: &Surface, loops: &[Vec<usize>], h: f64, max: usize) -> Vec<bool> {
     hole_loops(ex, surface, loops, h)
         .into_iter()
         .zip(loops)
-        .map(|(hole, lp)| hole && lp.len() <= MAX_HOLE)
+        .map(|(hole, lp)| hole && lp.len() <= max)
         .collect()
 }
 
