@@ -273,6 +273,9 @@ pub fn remesh_with_progress(
     let mut ex = clean_up(ex, &surface, h, max_degree)?;
     let holes = close_holes(&mut ex, &surface, h)?;
     if holes.faces > 0 {
+        if let Ok(d) = MeshData::new(ex.positions.clone(), &ex.faces) {
+            ex.positions = relax(d, &ex, &surface, s.relax, None).positions;
+        }
         ex = clean_up(ex, &surface, h, max_degree)?;
     }
     // (`clean_up` ends with a weld and a compaction.) Nothing of the input may be lost.
