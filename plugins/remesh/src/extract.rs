@@ -439,7 +439,6 @@ pub fn weld(ex: &mut Extracted, tol: f64) {
     if root.iter().enumerate().all(|(v, &r)| v == r) {
         return;
     }
-
     for (v, &r) in root.iter().enumerate() {
         if r != v {
             if ex.corner[v] && !ex.corner[r] {

@@ -266,16 +266,11 @@ pub fn remesh_with_progress(
     weld(&mut ex, WELD * h);
     let mut ex = compact(ex)?;
     let gaps = fill_gaps(&mut ex, &surface, h)?;
-    // Shapes settle before the cleanup judges them (filled gaps start as rough triangles).
-    if let Ok(d) = MeshData::new(ex.positions.clone(), &ex.faces) {
-        ex.positions = relax(d, &ex, &surface, s.relax, None).positions;
-    }
+    settle(&mut ex, &surface, s.relax);
     let mut ex = clean_up(ex, &surface, h, max_degree)?;
     let holes = close_holes(&mut ex, &surface, h)?;
     if holes.faces > 0 {
-        if let Ok(d) = MeshData::new(ex.positions.clone(), &ex.faces) {
-            ex.positions = relax(d, &ex, &surface, s.relax, None).positions;
-        }
+        settle(&mut ex, &surface, s.relax);
         ex = clean_up(ex, &surface, h, max_degree)?;
     }
     // (`clean_up` ends with a weld and a compaction.) Nothing of the input may be lost.
@@ -380,6 +375,14 @@ fn boundary_pins(
         }
     }
     Ok(pin)
+}
+
+/// Shapes settle before the cleanup judges them: filled gaps and closed holes start as rough
+/// polygons.
+fn settle(ex: &mut Extracted, surface: &Surface, steps: usize) {
+    if let Ok(d) = MeshData::new(ex.positions.clone(), &ex.faces) {
+        ex.positions = relax(d, ex, surface, steps, None).positions;
+    }
 }
 
 /// Degenerate faces removed, then quads made, until that changes nothing (a repair can leave
