@@ -247,7 +247,8 @@ pub fn run_align(
         AlignPlan::Square { cells } if cells >= 2 => {
             triangulate_quads(&quad_grid(cells, cells, 20.0, 20.0))
         }
-        _ => return Err("--rings and --cells must be at least 2".into()),
+        AlignPlan::Disk { .. } => return Err("--rings must be at least 2".into()),
+        AlignPlan::Square { .. } => return Err("--cells must be at least 2".into()),
     };
     nervi_core::mesh::primitives::lift(&mut data, |x, y| {
         4.0 - 0.02 * x * x - 0.035 * y * y + 0.01 * x * y

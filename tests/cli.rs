@@ -225,6 +225,8 @@ fn bench_align_on_a_square_plan() {
         &nervi(&["bench", "align", "--plan", "hexagon"]),
         "--plan hexagon",
     );
+    let small = nervi(&["bench", "align", "--plan", "square", "--cells", "1"]);
+    assert_one_line_error(&small, "error: --cells must be at least 2");
 }
 
 /// `[analysis] curvature_radius` keeps the design's shape operators (eq. 4.3) current: after a
