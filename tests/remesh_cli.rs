@@ -266,6 +266,16 @@ fn bad_remesh_requests_are_one_line_errors() {
             ],
             "no confident direction and there is no boundary to align to (a boundary band",
         ),
+        (
+            // A band 1.5 m wide (slant) at edge 1: the lattice lost half its ring (1.5 m off).
+            vec!["remesh", "assets/meshes/smooth_band.obj", "--edge", "1"],
+            "the edge length 1 is too long for this surface: the remesh is 1.5",
+        ),
+        (
+            // The 20 m bulb at edge 2.5: eight quads across cannot follow its bulging base.
+            vec!["remesh", "assets/meshes/align_bulb.obj", "--edge", "2.5"],
+            "the edge length 2.5 is too long for this surface",
+        ),
     ] {
         let out = nervi(&args);
         let err = String::from_utf8_lossy(&out.stderr);

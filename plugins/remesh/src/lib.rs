@@ -53,6 +53,19 @@ pub enum RemeshError {
     Solver(String),
     #[error("extraction failed: {0}")]
     Extraction(String),
+    #[error(
+        "the edge length {edge} is too long for this surface: the remesh is {distance:.3} \
+         ({ratio:.2} edge lengths) off the input near ({x:.3}, {y:.3}, {z:.3}), where a \
+         lattice cell cannot follow it; use a smaller edge length"
+    )]
+    TooCoarse {
+        edge: f64,
+        distance: f64,
+        ratio: f64,
+        x: f64,
+        y: f64,
+        z: f64,
+    },
 }
 
 /// The benchmark input: the shallow roof z = −(0.06 x² + 0.025 y²)/2 over 12 m × 8 m,

@@ -106,7 +106,14 @@ pub struct AlignmentReference<'a> {
     pub cone_radius: f64,
 }
 
-pub fn compute(out: &MeshData, input: &MeshData, reference: &AlignmentReference) -> RemeshMetrics {
+/// The metrics of `out` against `input`, given their Hausdorff [`Deviation`] (computed first,
+/// by the caller's check).
+pub fn compute(
+    out: &MeshData,
+    input: &MeshData,
+    reference: &AlignmentReference,
+    deviation: Deviation,
+) -> RemeshMetrics {
     let (m, p) = (&out.mesh, &out.positions);
     let quads = (0..m.n_faces()).filter(|&f| m.face_degree(f) == 4).count();
     let singular = (0..m.n_vertices())
@@ -178,7 +185,7 @@ pub fn compute(out: &MeshData, input: &MeshData, reference: &AlignmentReference)
         edge_length_cv: var.sqrt() / mean.max(f64::MIN_POSITIVE),
         min_corner_angle_deg: min_angle,
         max_corner_angle_deg: max_angle,
-        hausdorff_relative: hausdorff(out, input, reference.tree) / input.diagonal(),
+        hausdorff_relative: deviation.distance / input.diagonal(),
         flipped_faces: flipped,
         folded_vertices: (0..m.n_vertices()).filter(|&v| is_folded(m, p, v)).count(),
         largest_filled_hole: 0,
@@ -261,8 +268,15 @@ pub fn triangles(mesh: &PolyMesh, p: &[DVec3]) -> Vec<[DVec3; 3]> {
         .collect()
 }
 
+/// The farthest a mesh is from another: the distance and the sample point where it is found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Deviation {
+    pub distance: f64,
+    pub at: DVec3,
+}
+
 /// Two-sided Hausdorff distance, sampled at vertices, edge midpoints and face centroids.
-pub fn hausdorff(out: &MeshData, input: &MeshData, input_tree: &TriangleTree) -> f64 {
+pub fn hausdorff(out: &MeshData, input: &MeshData, input_tree: &TriangleTree) -> Deviation {
     let samples = |d: &MeshData| -> Vec<DVec3> {
         let (m, p) = (&d.mesh, &d.positions);
         let mut s = p.clone();
@@ -271,19 +285,50 @@ pub fn hausdorff(out: &MeshData, input: &MeshData, input_tree: &TriangleTree) ->
         s
     };
     let out_tree = TriangleTree::from_soup(triangles(&out.mesh, &out.positions));
+    let none = Deviation {
+        distance: 0.0,
+        at: DVec3::ZERO,
+    };
     let one = |pts: Vec<DVec3>, tree: &TriangleTree| {
         pts.iter()
-            .filter_map(|&q| tree.closest(q))
-            .map(|c| c.distance)
-            .fold(0.0, f64::max)
+            .filter_map(|&q| tree.closest(q).map(|c| (c.distance, q)))
+            .fold(none, |d, (distance, at)| {
+                if distance > d.distance {
+                    Deviation { distance, at }
+                } else {
+                    d
+                }
+            })
     };
-    one(samples(out), input_tree).max(one(samples(input), &out_tree))
+    let (a, b) = (
+        one(samples(out), input_tree),
+        one(samples(input), &out_tree),
+    );
+    if b.distance > a.distance { b } else { a }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use nervi_core::mesh::primitives::quad_grid;
+
+    #[test]
+    fn hausdorff_finds_the_lifted_vertex() {
+        let input = quad_grid(4, 4, 4.0, 4.0);
+        let tree = TriangleTree::from_soup(triangles(&input.mesh, &input.positions));
+        let mut out = input.clone();
+        // The interior vertex (1, 1), lifted by 0.3, is the farthest sample from the plane.
+        let v = out
+            .positions
+            .iter()
+            .position(|p| (*p - DVec3::new(1.0, 1.0, 0.0)).length() < 1e-12)
+            .unwrap();
+        out.positions[v].z = 0.3;
+        let d = hausdorff(&out, &input, &tree);
+        assert!((d.distance - 0.3).abs() < 1e-12, "{d:?}");
+        assert!((d.at - DVec3::new(1.0, 1.0, 0.3)).length() < 1e-12, "{d:?}");
+        assert_eq!(hausdorff(&input, &input, &tree).distance, 0.0);
+    }
 
     #[test]
     fn a_vertex_pushed_past_its_ring_folds_its_faces() {

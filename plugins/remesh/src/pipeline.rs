@@ -15,7 +15,9 @@ use crate::field::{
 };
 use crate::fill::{check_no_holes, close_holes, fill_gaps};
 use crate::guide::{Guide, face_guide};
-use crate::metrics::{AlignmentReference, RemeshMetrics, compute, is_folded, triangles};
+use crate::metrics::{
+    AlignmentReference, Deviation, RemeshMetrics, compute, hausdorff, is_folded, triangles,
+};
 use crate::position::{LatticeFrames, Pin, solve_positions};
 use crate::prepare::{Working, working_mesh};
 use crate::surface::Surface;
@@ -298,7 +300,9 @@ pub fn remesh_with_progress(
         cones: &cones,
         cone_radius: CONE_RADIUS * h,
     };
-    let mut metrics = compute(&data, &w.data, &reference);
+    let deviation = hausdorff(&data, &w.data, &tree);
+    check_deviation(deviation, h, s.edge)?;
+    let mut metrics = compute(&data, &w.data, &reference, deviation);
     metrics.largest_filled_hole = gaps.largest_hole.max(holes.largest_hole);
     metrics.seconds = start.elapsed().as_secs_f64();
     Ok(RemeshOutput {
@@ -306,6 +310,28 @@ pub fn remesh_with_progress(
         supports,
         corner: ex.corner,
         metrics,
+    })
+}
+
+/// A remesh this many lattice spacings h away from its input is refused. A chord sags h/2
+/// only where h is four radii of curvature, and a lost piece of surface is at least about h
+/// wide; good remeshes of every bundled mesh at edges 0.5–2.5 measured ≤ 0.16 h, while a
+/// 1.5 m wide band at edge 1.0 lost half its ring (1.5 h) and the 20 m bulb at edge 2.5
+/// sagged 0.8 h.
+pub const MAX_DEVIATION: f64 = 0.4;
+
+/// Refuses a remesh farther than [`MAX_DEVIATION`] h from its input (`edge`: the user's).
+fn check_deviation(d: Deviation, h: f64, edge: f64) -> Result<(), RemeshError> {
+    if d.distance <= MAX_DEVIATION * h {
+        return Ok(());
+    }
+    Err(RemeshError::TooCoarse {
+        edge,
+        distance: d.distance,
+        ratio: d.distance / edge,
+        x: d.at.x,
+        y: d.at.y,
+        z: d.at.z,
     })
 }
 
