@@ -206,9 +206,9 @@ enum Bench {
         grid: Option<usize>,
         #[arg(long)]
         edge: Option<f64>,
-        /// Boundary band in edge lengths, or `free` (see `nervi remesh --band`).
-        #[arg(long, default_value = "1", value_parser = nervi::remesh_cmd::parse_band)]
-        band: nervi::remesh_cmd::Band,
+        /// Boundary band: `auto`, edge lengths, or `free` (see `nervi remesh --band`).
+        #[arg(long, default_value_t = nervi_remesh::BoundaryBand::Auto, value_parser = nervi::remesh_cmd::parse_band)]
+        band: nervi_remesh::BoundaryBand,
     },
 }
 

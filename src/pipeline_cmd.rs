@@ -41,9 +41,9 @@ pub struct AlignPipelineArgs {
     /// Post-optimization steps.
     #[arg(long, default_value_t = 10)]
     pub post_iterations: usize,
-    /// Boundary band of the remesh in edge lengths, or `free` (see `nervi remesh --band`).
-    #[arg(long, default_value = "1", value_parser = crate::remesh_cmd::parse_band)]
-    pub band: crate::remesh_cmd::Band,
+    /// Boundary band of the remesh: `auto`, edge lengths, or `free` (see `nervi remesh --band`).
+    #[arg(long, default_value_t = nervi_remesh::BoundaryBand::Auto, value_parser = crate::remesh_cmd::parse_band)]
+    pub band: nervi_remesh::BoundaryBand,
 }
 
 /// One solve with a progress bar; the metrics after every step.
@@ -233,7 +233,7 @@ pub fn run_align(args: AlignPipelineArgs) -> Result<(), String> {
         e,
         nervi_remesh::RemeshGuide::Named("alignment".into()),
         RemeshSettings {
-            boundary_band: args.band.0,
+            boundary_band: args.band,
             ..RemeshSettings::new(args.edge)
         },
     )?;
@@ -307,7 +307,7 @@ pub fn run_align(args: AlignPipelineArgs) -> Result<(), String> {
         "input": args.scene.display().to_string(),
         "edge": args.edge,
         "align": align_json,
-        "remesh": { "seconds": remesh_s, "band": args.band.0, "metrics": crate::remesh_cmd::metrics_json(&remeshed.metrics) },
+        "remesh": { "seconds": remesh_s, "band": remeshed.metrics.band, "metrics": crate::remesh_cmd::metrics_json(&remeshed.metrics) },
         "post": post_json,
         "frame_analysis": frame_json,
         "criteria_met": met_at.is_some(),

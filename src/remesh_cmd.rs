@@ -10,7 +10,7 @@ use nervi_core::mesh::obj::{read_obj, write_obj};
 use nervi_core::mesh::{DVec3, MeshData, PolyMesh};
 use nervi_core::schema::{Positions, Support, Supports};
 use nervi_remesh::{
-    BoundaryCorners, Guide, RemeshGuide, RemeshMetrics, RemeshOutput, RemeshRequest,
+    BoundaryBand, BoundaryCorners, Guide, RemeshGuide, RemeshMetrics, RemeshOutput, RemeshRequest,
     RemeshSettings, remesh, remesh_now,
 };
 use serde_json::{Value, json};
@@ -31,11 +31,12 @@ pub struct RemeshArgs {
     /// edge lengths); larger smooths noise.
     #[arg(long)]
     pub radius: Option<f64>,
-    /// Width of the boundary-aligned band of the cross field, in edge lengths (0: only the
-    /// faces on the boundary), or `free`: no band, the lattice crosses the boundary at the
-    /// field's angle (cut cells there stay triangles or pentagons).
-    #[arg(long, default_value = "1", value_parser = parse_band)]
-    pub band: Band,
+    /// The boundary band where the cross field turns onto the boundary: `auto` (16 % of the
+    /// surface's inradius, 1–2 edge lengths), a width in edge lengths (0: only the faces on
+    /// the boundary), or `free`: no band, the lattice crosses the boundary at the field's
+    /// angle (cut cells there stay triangles or pentagons).
+    #[arg(long, default_value_t = BoundaryBand::Auto, value_parser = parse_band)]
+    pub band: BoundaryBand,
     /// Only quads (default: quad-dominant).
     #[arg(long)]
     pub pure_quad: bool,
@@ -51,18 +52,9 @@ pub struct RemeshArgs {
     pub json: Option<PathBuf>,
 }
 
-/// `--band`: a width in edge lengths, or `None` for a free boundary.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Band(pub Option<f64>);
-
-pub fn parse_band(s: &str) -> Result<Band, String> {
-    if s == "free" {
-        return Ok(Band(None));
-    }
-    match s.parse::<f64>() {
-        Ok(b) if b >= 0.0 && b.is_finite() => Ok(Band(Some(b))),
-        _ => Err(format!("`{s}`: a band width (edge lengths, ≥ 0) or `free`")),
-    }
+/// `--band`: `auto`, a width in edge lengths, or `free` ([`BoundaryBand::parse`]).
+pub fn parse_band(s: &str) -> Result<BoundaryBand, String> {
+    BoundaryBand::parse(s)
 }
 
 pub fn run(args: RemeshArgs) -> Result<(), String> {
@@ -101,7 +93,7 @@ pub fn run(args: RemeshArgs) -> Result<(), String> {
     };
     let mut settings = RemeshSettings::new(args.edge);
     settings.pure_quad = args.pure_quad;
-    settings.boundary_band = args.band.0;
+    settings.boundary_band = args.band;
     let result = run_plugin(&mut app, source, guide, settings)?;
     print!("{}", result.metrics);
     if let Some(path) = &args.out {
@@ -319,7 +311,7 @@ const DEFINED_ANISOTROPY: f64 = 0.5;
 /// alignment against the roof's exact principal directions (`exact_alignment_*`: edges more
 /// than one edge length inside the plan's bounding box, where the relative anisotropy is at
 /// least 0.5).
-pub fn bench(roof: BenchRoof, n: usize, edge: f64, band: Band) -> Result<Value, String> {
+pub fn bench(roof: BenchRoof, n: usize, edge: f64, band: BoundaryBand) -> Result<Value, String> {
     if n == 0 {
         return Err("--grid must be positive".into());
     }
@@ -331,7 +323,7 @@ pub fn bench(roof: BenchRoof, n: usize, edge: f64, band: Band) -> Result<Value, 
         &Guide::Curvature { radius: None },
         &[],
         &RemeshSettings {
-            boundary_band: band.0,
+            boundary_band: band,
             ..RemeshSettings::new(edge)
         },
     )
@@ -348,7 +340,6 @@ pub fn bench(roof: BenchRoof, n: usize, edge: f64, band: Band) -> Result<Value, 
     });
     let mut v = metrics_json(&r.metrics);
     v["roof"] = json!(format!("{roof:?}").to_lowercase());
-    v["band"] = json!(band.0);
     v["input_triangles"] = json!(triangles);
     v["total_seconds"] = json!(seconds);
     v["exact_alignment_mean_deg"] = json!(exact.mean_deg);
@@ -459,6 +450,7 @@ pub fn metrics_json(m: &RemeshMetrics) -> Value {
         "field_alignment_mean_deg": m.field_alignment_mean_deg,
         "field_alignment_p95_deg": m.field_alignment_p95_deg,
         "largest_filled_hole": m.largest_filled_hole,
+        "band": m.band,
         "edge_length_mean": m.edge_length_mean,
         "edge_length_cv": m.edge_length_cv,
         "min_corner_angle_deg": m.min_corner_angle_deg,

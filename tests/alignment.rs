@@ -142,7 +142,12 @@ fn pipeline_with_a_free_boundary_on_the_bulb() {
 fn pipeline_meets_the_thesis_criteria_on_the_bundled_roofs() {
     for name in ["elliptic_dome", "free_edge", "bulb"] {
         let r = pipeline(name, "1.2", &[]);
-        assert_eq!(r["remesh"]["band"], 1.0, "{name}");
+        // The automatic band: 1.76, 1.55 and 2 edge lengths on these roofs at 1.2 m.
+        let band = r["remesh"]["band"].as_f64().unwrap();
+        assert!(
+            (nervi_remesh::band::AUTO_MIN..=nervi_remesh::band::AUTO_MAX).contains(&band),
+            "{name}: band {band}"
+        );
         let align = &r["align"]["metrics"];
         let mean = align["alignment_mean_deg"].as_f64().unwrap();
         let first = r["align"]["trace"]["alignment_mean_deg"][0]

@@ -7,7 +7,7 @@
 //! r_fg the 4th power of the discrete transport across the shared edge, g_f the guide's power
 //! value, c_f its confidence, λ = 1/ℓ² for a smoothing length ℓ. Faces on the boundary are
 //! fixed to the boundary tangent; faces within a band of it are pulled to the nearest
-//! boundary edge instead of the guide, so guide and boundary meet through a smooth blend.
+//! boundary edge, fading into the guide across the band ([`BAND_FALLOFF`]).
 //! Cones (singularities) appear where the minimizer needs them; no integers are involved.
 
 use crate::RemeshError;
@@ -175,6 +175,14 @@ fn polar(a: f64) -> DVec2 {
     DVec2::new(a.cos(), a.sin())
 }
 
+/// Across the boundary band the boundary's weight falls as (1 − d/band)^this and the guide's
+/// rises to meet it (the two pulls sum: one quadratic with their weighted mean as target).
+/// With a uniform pull (the band's old form) the net turned at the band's inner edge, and the
+/// 3/5 pairs that turning needs bent the measured edges beside them: on the wave roof at band
+/// 3, p95 24° against 9–11° with the fade (falloffs 2–4 within 1.5°; see
+/// `tests/remesh_cli.rs`).
+pub const BAND_FALLOFF: f64 = 3.0;
+
 /// Solves for the field. Needs a triangle mesh (positions checked by the caller).
 pub fn design_cross_field(
     mesh: &PolyMesh,
@@ -216,11 +224,21 @@ pub fn design_cross_field(
     if let Some(band) = settings.boundary_band {
         for (f, e, dist) in boundary_band(mesh, p, band.max(0.0)) {
             let [a, b] = mesh.edge(e);
-            target[f] = polar(4.0 * frames.angle(f, p[b] - p[a]));
+            let along = polar(4.0 * frames.angle(f, p[b] - p[a]));
             if dist == 0.0 {
                 fixed[f] = true;
             }
-            weight[f] = 1.0;
+            // The boundary's pull fades across the band and the guide's grows: the net turns
+            // onto the boundary inside the band, not at its inner edge.
+            let t = if band > 0.0 {
+                (dist / band).min(1.0)
+            } else {
+                0.0
+            };
+            let wb = (1.0 - t).powf(BAND_FALLOFF);
+            let wg = (1.0 - wb) * weight[f];
+            target[f] = (along * wb + target[f] * wg) / (wb + wg).max(f64::MIN_POSITIVE);
+            weight[f] = wb + wg;
         }
     }
     if !fixed.iter().any(|&x| x) && weight.iter().all(|&w| w == 0.0) {

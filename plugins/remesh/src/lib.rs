@@ -11,6 +11,7 @@
 //!    onto the input; optional pure-quad split;
 //! 6. [`metrics`]: [`RemeshMetrics`] against the guide and the input.
 
+pub mod band;
 pub mod cleanup;
 pub mod closest;
 pub mod extract;
@@ -24,6 +25,7 @@ pub mod position;
 pub mod prepare;
 pub mod surface;
 
+pub use band::BoundaryBand;
 pub use field::{CrossField, FaceGuide, FieldSettings, design_cross_field};
 pub use guide::Guide;
 pub use metrics::RemeshMetrics;
@@ -54,9 +56,9 @@ pub enum RemeshError {
     #[error("extraction failed: {0}")]
     Extraction(String),
     #[error(
-        "the edge length {edge} is too long for this surface: the remesh is {distance:.3} \
-         ({ratio:.2} edge lengths) off the input near ({x:.3}, {y:.3}, {z:.3}), where a \
-         lattice cell cannot follow it; use a smaller edge length"
+        "the remesh is {distance:.3} ({ratio:.2} edge lengths) off the input near \
+         ({x:.3}, {y:.3}, {z:.3}): at edge length {edge} the lattice cannot follow the surface \
+         there; use a smaller edge length"
     )]
     TooCoarse {
         edge: f64,

@@ -51,6 +51,8 @@ pub struct RemeshMetrics {
     /// Edges of the largest hole the extraction left that was closed by one face and split
     /// into quads (0: none): a patch coarser than the lattice, typically around a cone.
     pub largest_filled_hole: usize,
+    /// The boundary band the field was designed with, in edge lengths (`None`: free).
+    pub band: Option<f64>,
     pub seconds: f64,
 }
 
@@ -65,7 +67,7 @@ impl std::fmt::Display for RemeshMetrics {
              field alignment mean / p95 {:.2} / {:.2} °\n\
              edge length mean {:.4}, cv {:.3}\nmin / max corner angle {:.1} / {:.1} °\n\
              Hausdorff {:.3} % of the diagonal\nflipped faces {}\nfolded vertices {}\n\
-             largest filled hole {} edges\n\
+             largest filled hole {} edges\nboundary band {}\n\
              time {:.2} s\n",
             m.vertices,
             m.faces,
@@ -86,6 +88,8 @@ impl std::fmt::Display for RemeshMetrics {
             m.flipped_faces,
             m.folded_vertices,
             m.largest_filled_hole,
+            m.band
+                .map_or("free".to_string(), |b| format!("{b:.2} edge lengths")),
             m.seconds
         )
     }
@@ -189,6 +193,7 @@ pub fn compute(
         flipped_faces: flipped,
         folded_vertices: (0..m.n_vertices()).filter(|&v| is_folded(m, p, v)).count(),
         largest_filled_hole: 0,
+        band: None,
         seconds: 0.0,
     }
 }

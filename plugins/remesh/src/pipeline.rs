@@ -2,6 +2,8 @@
 //! reprojection → metrics.
 
 use crate::RemeshError;
+use crate::band::BoundaryBand;
+use crate::cleanup::MIN_ANGLE;
 use crate::cleanup::{
     absorb_boundary_triangles, collapse_odd_boundary_edges, quadrangulate, repair_parity,
 };
@@ -32,8 +34,8 @@ pub struct RemeshSettings {
     pub edge: f64,
     /// Only quads (each extracted face split into quads; extraction runs at 2h).
     pub pure_quad: bool,
-    /// Width of the boundary-aligned band, in units of h; `None`: free boundary.
-    pub boundary_band: Option<f64>,
+    /// The boundary-aligned band of the cross field.
+    pub boundary_band: BoundaryBand,
     /// Smoothing length of the cross field, in units of h.
     pub smoothing: f64,
     /// Gauss–Seidel sweeps of the position field.
@@ -54,7 +56,7 @@ impl RemeshSettings {
         Self {
             edge,
             pure_quad: false,
-            boundary_band: Some(1.0),
+            boundary_band: BoundaryBand::Auto,
             smoothing: 0.5,
             sweeps: 60,
             corner_angle_deg: 30.0,
@@ -117,6 +119,8 @@ struct FieldStage {
     field: CrossField,
     h: f64,
     band: Option<f64>,
+    /// The band's width in edge lengths (`band` / h).
+    band_edges: Option<f64>,
     cones: Vec<DVec3>,
 }
 
@@ -132,7 +136,8 @@ fn field_stage(
     let w = working_mesh(input, 0.5 * s.edge)?;
     let (wm, wp) = (&w.data.mesh, &w.data.positions);
     let fg = face_guide(guide, &w, s.edge)?;
-    let band = s.boundary_band.map(|b| b * h);
+    let band_edges = s.boundary_band.width(wm, wp, h);
+    let band = band_edges.map(|b| b * h);
     progress(RemeshStage::CrossField);
     let field = design_cross_field(
         wm,
@@ -156,6 +161,7 @@ fn field_stage(
         field,
         h,
         band,
+        band_edges,
         cones,
     })
 }
@@ -231,6 +237,7 @@ pub fn remesh_with_progress(
         field,
         h,
         band,
+        band_edges,
         cones,
     } = field_stage(input, guide, s, progress)?;
     let (wm, wp) = (&w.data.mesh, &w.data.positions);
@@ -269,11 +276,19 @@ pub fn remesh_with_progress(
     let mut ex = compact(ex)?;
     let gaps = fill_gaps(&mut ex, &surface, h)?;
     settle(&mut ex, &surface, s.relax);
-    let mut ex = clean_up(ex, &surface, h, max_degree)?;
+    let field_at = |x: DVec3| {
+        tree.closest(x)
+            .map_or(DVec3::X, |c| field.direction(c.triangle))
+    };
+    let in_band = band_faces(wm, wp, band);
+    let settle_faces = band_faces(wm, wp, band.map(|b| b + SETTLE_MARGIN * h));
+    let settle_at = |x: DVec3| tree.closest(x).is_some_and(|c| settle_faces[c.triangle]);
+    let settle_in = band.map(|_| &settle_at as &dyn Fn(DVec3) -> bool);
+    let mut ex = clean_up(ex, &surface, h, max_degree, &field_at, s.relax, settle_in)?;
     let holes = close_holes(&mut ex, &surface, h)?;
     if holes.faces > 0 {
         settle(&mut ex, &surface, s.relax);
-        ex = clean_up(ex, &surface, h, max_degree)?;
+        ex = clean_up(ex, &surface, h, max_degree, &field_at, s.relax, settle_in)?;
     }
     // (`clean_up` ends with a weld and a compaction.) Nothing of the input may be lost.
     check_no_holes(&ex, &surface, h)?;
@@ -281,14 +296,10 @@ pub fn remesh_with_progress(
         ex = split_into_quads(ex, &surface);
     }
     let data = MeshData::new(ex.positions.clone(), &ex.faces)?;
-    let field_at = |x: DVec3| {
-        tree.closest(x)
-            .map_or(DVec3::X, |c| field.direction(c.triangle))
-    };
-    let data = relax(data, &ex, &surface, s.relax, Some(&field_at));
+    let data = relax(data, &ex, &surface, s.relax, Some(&field_at), None);
+    let data = lift_worst_corners(data, &surface, h);
     let supports = carry_supports(&data, &ex, &w, &surface, supports);
     progress(RemeshStage::Metrics);
-    let in_band = band_faces(wm, wp, band);
     let field_dirs: Vec<DVec3> = (0..wm.n_faces()).map(|f| field.direction(f)).collect();
     let reference = AlignmentReference {
         tree: &tree,
@@ -304,6 +315,7 @@ pub fn remesh_with_progress(
     check_deviation(deviation, h, s.edge)?;
     let mut metrics = compute(&data, &w.data, &reference, deviation);
     metrics.largest_filled_hole = gaps.largest_hole.max(holes.largest_hole);
+    metrics.band = band_edges;
     metrics.seconds = start.elapsed().as_secs_f64();
     Ok(RemeshOutput {
         data,
@@ -343,8 +355,8 @@ fn check_settings(s: &RemeshSettings) -> Result<(), RemeshError> {
     if !(s.smoothing > 0.0 && s.smoothing.is_finite()) {
         return bad("smoothing must be positive");
     }
-    if s.boundary_band
-        .is_some_and(|b| !(b >= 0.0 && b.is_finite()))
+    if let BoundaryBand::Width(b) = s.boundary_band
+        && !(b >= 0.0 && b.is_finite())
     {
         return bad("boundary band must be non-negative");
     }
@@ -407,7 +419,7 @@ fn boundary_pins(
 /// polygons.
 fn settle(ex: &mut Extracted, surface: &Surface, steps: usize) {
     if let Ok(d) = MeshData::new(ex.positions.clone(), &ex.faces) {
-        ex.positions = relax(d, ex, surface, steps, None).positions;
+        ex.positions = relax(d, ex, surface, steps, None, None).positions;
     }
 }
 
@@ -418,23 +430,48 @@ fn clean_up(
     surface: &Surface,
     h: f64,
     max_degree: usize,
+    field_at: FieldAt,
+    settle_steps: usize,
+    settle_in: Option<&dyn Fn(DVec3) -> bool>,
 ) -> Result<Extracted, RemeshError> {
-    for _ in 0..CLEANUP_ROUNDS {
+    for round in 0..CLEANUP_ROUNDS {
         let before = ex.faces.clone();
         // A sliver's apex moved into a neighbour can leave a valence-2 vertex: that order.
         let faces = remove_slivers(&ex.positions, std::mem::take(&mut ex.faces));
         let faces = remove_valence_two(faces);
         let faces = remove_flat_vertices(&ex.positions, faces);
-        let faces = make_quads(&mut ex, faces, surface, max_degree);
+        let path = if round == 0 {
+            PARITY_PATH
+        } else {
+            SETTLED_PARITY_PATH
+        };
+        let faces = make_quads(&mut ex, faces, surface, max_degree, path);
         ex.faces = manifold_faces(ex.positions.len(), faces);
         weld(&mut ex, WELD * h);
         ex = compact(ex)?;
         if ex.faces == before {
             break;
         }
+        // Shapes in and beside the boundary band, where the lattice turns onto the boundary
+        // and shears ([`SETTLE_MARGIN`]), settle along the field before the next round judges
+        // them: a merge refused for a skewed quad passes once the quad has relaxed (on the
+        // wave roof 0.5–0.8 % more quads; the field keeps the edges aligned, plain smoothing
+        // cost 1–2° of p95). Elsewhere the lattice already follows the field, and settling
+        // there too made a Michell truss miss its equilibrium.
+        if let Some(at) = settle_in
+            && let Ok(d) = MeshData::new(ex.positions.clone(), &ex.faces)
+        {
+            ex.positions = relax(d, &ex, surface, settle_steps, Some(field_at), Some(at)).positions;
+        }
     }
     Ok(ex)
 }
+
+/// Shapes settle between cleanup rounds within the band and this many edge lengths beyond
+/// it, where the band's turn leaves its 3/5 pairs. On the wave roof (seven triangulations)
+/// margins 2, 3 and 4 met the targets on all seven, p95 at most 12.0°, 12.0° and 11.8°;
+/// everywhere, 11.4°, but then a Michell truss missed equilibrium.
+const SETTLE_MARGIN: f64 = 4.0;
 
 /// Most rounds of [`clean_up`].
 const CLEANUP_ROUNDS: usize = 4;
@@ -447,6 +484,7 @@ fn make_quads(
     faces: Vec<Vec<usize>>,
     surface: &Surface,
     max_degree: usize,
+    parity_path: usize,
 ) -> Vec<Vec<usize>> {
     let removable: Vec<bool> = (0..ex.positions.len())
         .map(|v| ex.on_boundary[v] && !ex.corner[v])
@@ -471,7 +509,7 @@ fn make_quads(
         &mut ex.positions,
         &mut ex.normals,
         faces,
-        PARITY_PATH,
+        parity_path,
         &|a, b| on_boundary[a] && on_boundary[b],
         &|a, b| midpoint_on_input(&before, a, b),
     );
@@ -494,6 +532,12 @@ const WELD: f64 = 0.05;
 
 /// Longest chain of quads an odd face is merged through to reach its partner.
 const PARITY_PATH: usize = 6;
+/// The same after the shapes settled (rounds after the first): settled quads pass the corner
+/// test more easily, and a long path then rebuilds a stretch the lattice had right. With 6
+/// the L-shaped gridshell's fair quad mesh (117 faces) stayed 12.8 % off planar; 3 kept it
+/// and the wave roof's gain (97.7 % quads on seven triangulations, against 97.0 % without
+/// settling).
+const SETTLED_PARITY_PATH: usize = 3;
 
 /// Every face split at its centroid and edge midpoints: n-gon → n quads.
 fn split_into_quads(ex: Extracted, surface: &Surface) -> Extracted {
@@ -556,6 +600,7 @@ fn relax(
     surface: &Surface,
     steps: usize,
     field: Option<FieldAt>,
+    only: Option<&dyn Fn(DVec3) -> bool>,
 ) -> MeshData {
     let m = &data.mesh;
     // In place, vertex by vertex: each move is checked against its neighbours' current
@@ -563,7 +608,7 @@ fn relax(
     let p = &mut data.positions;
     for _ in 0..steps {
         for v in 0..m.n_vertices() {
-            if ex.corner[v] {
+            if ex.corner[v] || only.is_some_and(|at| !at(p[v])) {
                 continue;
             }
             let nbs = m.vertex_neighbors(v);
@@ -619,6 +664,67 @@ fn relax(
             if !keep {
                 p[v] = old;
             }
+        }
+    }
+    data
+}
+
+/// Rounds of [`lift_worst_corners`], and its candidate steps (× h).
+const LIFT_ROUNDS: usize = 8;
+const LIFT_STEPS: [f64; 3] = [0.15, 0.05, 0.015];
+
+/// The interior vertices of faces with a corner below [`MIN_ANGLE`] (or above π − it) each
+/// move to the best of a few nearby points on the surface when that raises the worst corner
+/// around them (boundary vertices stay: moving them along the boundary cut its bends, 0.54 %
+/// Hausdorff on the wave roof): a lone triangle at a lattice dislocation, which no merge can
+/// fix, gets its corners back within the cleanup's 25°–155° where a move allows (the torus
+/// patch's 23.5° triangle, left by the band's fade: above 27°).
+fn lift_worst_corners(mut data: MeshData, surface: &Surface, h: f64) -> MeshData {
+    let m = &data.mesh;
+    let p = &mut data.positions;
+    let poor = |p: &[DVec3], f: usize| {
+        let face = m.face(f);
+        let k = face.len();
+        (0..k).any(|i| {
+            let (a, b, c) = (p[face[(i + k - 1) % k]], p[face[i]], p[face[(i + 1) % k]]);
+            let angle = angle_between(a - b, c - b);
+            angle < MIN_ANGLE || std::f64::consts::PI - angle < MIN_ANGLE
+        })
+    };
+    for _ in 0..LIFT_ROUNDS {
+        let mut vertices: Vec<usize> = (0..m.n_faces())
+            .filter(|&f| poor(p, f))
+            .flat_map(|f| m.face(f).iter().copied())
+            .filter(|&v| !m.is_boundary_vertex(v))
+            .collect();
+        vertices.sort_unstable();
+        vertices.dedup();
+        let mut moved = false;
+        for v in vertices {
+            let n = m.vertex_normal(p, v);
+            let (t1, t2) = (
+                n.any_orthonormal_vector(),
+                n.cross(n.any_orthonormal_vector()),
+            );
+            let onto = |x: DVec3| surface.on_surface(x);
+            let (mut best, mut best_x) = (around_quality(m, p, v, p[v], n), p[v]);
+            for step in LIFT_STEPS {
+                for k in 0..8 {
+                    let a = k as f64 * std::f64::consts::FRAC_PI_4;
+                    let x = onto(best_x + step * h * (t1 * a.cos() + t2 * a.sin()));
+                    let q = around_quality(m, p, v, x, n);
+                    if q > best + 1e-9 {
+                        (best, best_x) = (q, x);
+                    }
+                }
+            }
+            if best_x != p[v] {
+                p[v] = best_x;
+                moved = true;
+            }
+        }
+        if !moved {
+            break;
         }
     }
     data

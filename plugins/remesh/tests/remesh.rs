@@ -10,7 +10,9 @@ use nervi_core::mesh::{DVec3, MeshData};
 use nervi_core::prelude::*;
 use nervi_geometry::planarity::planarity_stats;
 use nervi_geometry::{Closeness, Fairness, FixedVertices, NerviGeometryPlugin, Planarity};
-use nervi_remesh::{Guide, RemeshError, RemeshMetrics, RemeshOutput, RemeshSettings, remesh};
+use nervi_remesh::{
+    BoundaryBand, Guide, RemeshError, RemeshMetrics, RemeshOutput, RemeshSettings, remesh,
+};
 
 const CURVATURE: Guide = Guide::Curvature { radius: None };
 
@@ -247,7 +249,7 @@ fn bad_input_gives_typed_errors() {
     ));
     // A free boundary and a guide without any confident direction: nothing to follow.
     let mut free = s(0.5);
-    free.boundary_band = None;
+    free.boundary_band = BoundaryBand::Free;
     assert!(matches!(
         remesh(&input, &Guide::None, &[], &free),
         Err(RemeshError::DegenerateField(_))
@@ -316,7 +318,7 @@ fn principal_remesh_of_a_roof_planarizes() {
         weights: vec![1.0; input.positions.len()],
     };
     let mut s = RemeshSettings::new(0.6);
-    s.boundary_band = None;
+    s.boundary_band = BoundaryBand::Free;
     let skew = remesh(&input, &diagonal, &[], &s).unwrap();
     let (skew_before, _) = planarity_stats(&skew.data.mesh, &skew.data.positions).unwrap();
     let supports = Supports::boundary(&r.data.mesh, Support::Fixed);
@@ -478,7 +480,7 @@ fn requested_corners_are_kept() {
             d(a).total_cmp(&d(b))
         })
         .unwrap();
-    for band in [Some(1.0), None] {
+    for band in [BoundaryBand::Width(1.0), BoundaryBand::Free] {
         let mut s = RemeshSettings::new(0.5);
         s.boundary_band = band;
         let plain = remesh(&input, &CURVATURE, &[], &s).unwrap();

@@ -16,8 +16,9 @@ use bevy::prelude::*;
 use nervi_core::mesh::{DVec3, MeshData, PolyMesh};
 use nervi_core::schema::Positions;
 use nervi_remesh::{
-    FieldPreview, Guide, RemeshError, RemeshFailed, RemeshGuide, RemeshGuides, RemeshMetrics,
-    RemeshRequest, RemeshSettings, RemeshTask, RemeshedFrom, RemeshedInto, field_preview,
+    BoundaryBand, FieldPreview, Guide, RemeshError, RemeshFailed, RemeshGuide, RemeshGuides,
+    RemeshMetrics, RemeshRequest, RemeshSettings, RemeshTask, RemeshedFrom, RemeshedInto,
+    field_preview,
 };
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
@@ -131,7 +132,9 @@ pub struct RemeshPanel {
     pub edge: f64,
     /// The default edge length of the loaded design (1.5 × its mean edge length, rounded).
     pub default_edge: f64,
-    /// Width of the boundary-aligned band, in edge lengths.
+    /// The boundary band is chosen from the surface's size ([`BoundaryBand::Auto`]).
+    pub auto_band: bool,
+    /// Width of the boundary-aligned band, in edge lengths, when not automatic.
     pub band: f64,
     pub pure_quad: bool,
     pub preview: Option<FieldOverlay>,
@@ -169,6 +172,7 @@ impl RemeshPanel {
             }],
             edge: start.edge.unwrap_or(1.0),
             default_edge: 1.0,
+            auto_band: true,
             band: 1.0,
             pure_quad: false,
             preview: None,
@@ -200,12 +204,17 @@ impl RemeshPanel {
         if !(self.edge.is_finite() && self.edge > 0.0) {
             return Err("the edge length must be positive".into());
         }
-        if !(self.band.is_finite() && self.band >= 0.0) {
+        let width_ok = self.band.is_finite() && self.band >= 0.0;
+        if !self.auto_band && !width_ok {
             return Err("the boundary band must be 0 or more edge lengths".into());
         }
         let mut s = RemeshSettings::new(self.edge);
         s.pure_quad = self.pure_quad;
-        s.boundary_band = Some(self.band);
+        s.boundary_band = if self.auto_band {
+            BoundaryBand::Auto
+        } else {
+            BoundaryBand::Width(self.band)
+        };
         Ok(s)
     }
 
@@ -649,13 +658,19 @@ mod tests {
     fn the_panel_builds_the_request() {
         let mut panel = RemeshPanel::new(RemeshStart::default());
         panel.edge = 1.2;
+        // The CLI's default, until a width is asked for.
+        assert_eq!(
+            panel.request().unwrap().settings.boundary_band,
+            BoundaryBand::Auto
+        );
+        panel.auto_band = false;
         panel.band = 0.5;
         panel.pure_quad = true;
         let r = panel.request().unwrap();
         assert_eq!(r.guide, RemeshGuide::Curvature { radius: None });
         let mut want = RemeshSettings::new(1.2);
         want.pure_quad = true;
-        want.boundary_band = Some(0.5);
+        want.boundary_band = BoundaryBand::Width(0.5);
         assert_eq!(r.settings, want);
         panel.guide = "alignment".into();
         assert_eq!(

@@ -6,7 +6,7 @@ use std::f64::consts::PI;
 
 /// Smallest corner angle a quad made here may have, unless a face has to be split anyway;
 /// with the largest corner at most π − this (25°–155°), the remesh's own target.
-pub(super) const MIN_ANGLE: f64 = 25.0 * PI / 180.0;
+pub const MIN_ANGLE: f64 = 25.0 * PI / 180.0;
 /// A corner turns left (convex) when sin(turn) exceeds this; keeps flat corners out.
 pub(super) const CONVEX_EPS: f64 = 1e-9;
 /// Puts every non-convex quad below every convex one (angles are at most π < this), so a

@@ -35,6 +35,7 @@ mod tests;
 use glam::DVec3;
 
 pub use boundary::{absorb_boundary_triangles, collapse_odd_boundary_edges};
+pub use constants::MIN_ANGLE;
 pub use parity::{Inserted, Repaired, repair_parity};
 pub use polygon::dedup_cycle;
 

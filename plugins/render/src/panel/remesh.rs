@@ -55,13 +55,21 @@ pub(super) fn remesh(ui: &mut egui::Ui, r: &mut RemeshPanel, host: &SolverHost) 
                     ));
                     ui.end_row();
                     ui.label("boundary band");
-                    ui.add(
-                        egui::DragValue::new(&mut r.band)
-                            .speed(0.05)
-                            .range(0.0..=10.0)
-                            .suffix(" edge lengths"),
-                    )
-                    .on_hover_text("width of the boundary-aligned band of the cross field");
+                    ui.horizontal(|ui| {
+                        ui.checkbox(&mut r.auto_band, "auto").on_hover_text(
+                            "16 % of the surface's inradius, within 1–2 edge lengths",
+                        );
+                        ui.add_enabled(
+                            !r.auto_band,
+                            egui::DragValue::new(&mut r.band)
+                                .speed(0.05)
+                                .range(0.0..=10.0)
+                                .suffix(" edge lengths"),
+                        )
+                        .on_hover_text(
+                            "width of the band where the cross field turns onto the boundary",
+                        );
+                    });
                     ui.end_row();
                 });
             ui.checkbox(&mut r.pure_quad, "pure quad (split every face into quads)");

@@ -187,7 +187,7 @@ pub fn extract(
     // A free boundary: the optimum's members meet the polygon at any angle (the sides of
     // the square-shear case carry nothing), so the lattice must not turn to the sides.
     let mut settings = nervi_remesh::RemeshSettings::new(case.edge);
-    settings.boundary_band = None;
+    settings.boundary_band = nervi_remesh::BoundaryBand::Free;
     // The forces act at the polygon's vertices: they must be nodes, straight angle or not.
     settings.corners = domain
         .corner
@@ -200,7 +200,7 @@ pub fn extract(
     let (r, along) = match nervi_remesh::remesh(&domain.data, &guide, &[], &settings) {
         Ok(r) => (r, TrussField::PrincipalStress),
         Err(nervi_remesh::RemeshError::DegenerateField(_)) => {
-            settings.boundary_band = Some(1.0);
+            settings.boundary_band = nervi_remesh::BoundaryBand::Width(1.0);
             let r = nervi_remesh::remesh(&domain.data, &guide, &[], &settings)
                 .map_err(|e| err(e.to_string()))?;
             (r, TrussField::Boundary)
