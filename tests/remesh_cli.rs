@@ -301,8 +301,8 @@ fn bench_remesh_prints_one_json_object() {
 
 /// The wave roof with a free boundary (`--band free`): the lattice crosses the boundary at the
 /// field's angle, so the interior edges follow the guide within the targets (measured
-/// 3.6° mean, 9.9° p95 over 867 edges), but the cells the boundary cuts obliquely stay
-/// triangles: 95.6 % quads against the 97 % target (the default band turns the net onto the
+/// 3.8° mean, 10.9° p95 over 870 edges), but the cells the boundary cuts obliquely stay
+/// triangles: 95.4 % quads against the 97 % target (the default band turns the net onto the
 /// boundary instead: see the next test).
 #[test]
 fn bench_remesh_wave_roof_with_a_free_boundary() {
@@ -324,7 +324,7 @@ fn bench_remesh_wave_roof_with_a_free_boundary() {
 /// band, on three input triangulations (64, 80 and 100 cells a side, so the figures do not
 /// hang on one): ≥ 97 % quads, interior edges within 5° mean and 12° p95 of the guide (outside
 /// the band and the cones' disks), Hausdorff ≤ 0.5 %. Measured 97.7 / 97.3 / 98.3 % quads,
-/// 3.3 / 3.3 / 3.9° mean, 10.0 / 9.3 / 11.4° p95 over 664 / 689 / 703 edges. (Before the band
+/// 3.5 / 3.5 / 4.0° mean, 10.4 / 9.5 / 11.8° p95 over 661 / 687 / 699 edges. (Before the band
 /// faded into the guide and the cleanup let shapes settle between its rounds: band 1, 96.5 %
 /// and 15.4° on the 80-cell roof.)
 #[test]
