@@ -207,7 +207,7 @@ enum Bench {
         #[arg(long)]
         edge: Option<f64>,
         /// Boundary band: `auto`, edge lengths, or `free` (see `nervi remesh --band`).
-        #[arg(long, default_value_t = nervi_remesh::BoundaryBand::Auto, value_parser = nervi::remesh_cmd::parse_band)]
+        #[arg(long, default_value_t = nervi_remesh::BoundaryBand::Auto, value_parser = nervi_remesh::BoundaryBand::parse)]
         band: nervi_remesh::BoundaryBand,
     },
 }

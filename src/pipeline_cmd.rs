@@ -42,7 +42,7 @@ pub struct AlignPipelineArgs {
     #[arg(long, default_value_t = 10)]
     pub post_iterations: usize,
     /// Boundary band of the remesh: `auto`, edge lengths, or `free` (see `nervi remesh --band`).
-    #[arg(long, default_value_t = nervi_remesh::BoundaryBand::Auto, value_parser = crate::remesh_cmd::parse_band)]
+    #[arg(long, default_value_t = nervi_remesh::BoundaryBand::Auto, value_parser = nervi_remesh::BoundaryBand::parse)]
     pub band: nervi_remesh::BoundaryBand,
 }
 

@@ -35,7 +35,7 @@ pub struct RemeshArgs {
     /// surface's inradius, 1–2 edge lengths), a width in edge lengths (0: only the faces on
     /// the boundary), or `free`: no band, the lattice crosses the boundary at the field's
     /// angle (cut cells there stay triangles or pentagons).
-    #[arg(long, default_value_t = BoundaryBand::Auto, value_parser = parse_band)]
+    #[arg(long, default_value_t = BoundaryBand::Auto, value_parser = BoundaryBand::parse)]
     pub band: BoundaryBand,
     /// Only quads (default: quad-dominant).
     #[arg(long)]
@@ -50,11 +50,6 @@ pub struct RemeshArgs {
     /// Write the metrics as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
-}
-
-/// `--band`: `auto`, a width in edge lengths, or `free` ([`BoundaryBand::parse`]).
-pub fn parse_band(s: &str) -> Result<BoundaryBand, String> {
-    BoundaryBand::parse(s)
 }
 
 pub fn run(args: RemeshArgs) -> Result<(), String> {

@@ -5,6 +5,13 @@ use common::*;
 use std::path::PathBuf;
 use std::process::Output;
 
+/// Runs `nervi ARGS`, which must succeed, and parses the one JSON object it prints.
+fn stdout_json(args: &[&str]) -> serde_json::Value {
+    let out = nervi(args);
+    assert_success(&out);
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
 fn json_of(out: &Output, path: &PathBuf) -> serde_json::Value {
     assert_success(out);
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
@@ -290,9 +297,7 @@ fn bad_remesh_requests_are_one_line_errors() {
 
 #[test]
 fn bench_remesh_prints_one_json_object() {
-    let out = nervi(&["bench", "remesh", "--grid", "30", "--edge", "1.0"]);
-    assert_success(&out);
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = stdout_json(&["bench", "remesh", "--grid", "30", "--edge", "1.0"]);
     // The 12 m × 8 m roof: 30 × 20 cells, two triangles each.
     assert_eq!(v["input_triangles"].as_u64(), Some(2 * 30 * 20));
     assert!(v["total_seconds"].as_f64().unwrap() > 0.0);
@@ -306,9 +311,7 @@ fn bench_remesh_prints_one_json_object() {
 /// boundary instead: see the next test).
 #[test]
 fn bench_remesh_wave_roof_with_a_free_boundary() {
-    let out = nervi(&["bench", "remesh", "--roof", "wave", "--band", "free"]);
-    assert_success(&out);
-    let w: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let w = stdout_json(&["bench", "remesh", "--roof", "wave", "--band", "free"]);
     println!("wave roof, free boundary: {w}");
     let f = |k: &str| w[k].as_f64().unwrap();
     assert!(w["band"].is_null(), "{w}");
@@ -330,9 +333,7 @@ fn bench_remesh_wave_roof_with_a_free_boundary() {
 #[test]
 fn wave_roof_meets_the_remeshing_targets_with_the_default_band() {
     for grid in ["64", "80", "100"] {
-        let out = nervi(&["bench", "remesh", "--roof", "wave", "--grid", grid]);
-        assert_success(&out);
-        let w: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let w = stdout_json(&["bench", "remesh", "--roof", "wave", "--grid", grid]);
         println!("wave roof, grid {grid}: {w}");
         let f = |k: &str| w[k].as_f64().unwrap();
         // The automatic band: 16 % of ~8 m is over two edge lengths, so the widest.
@@ -387,17 +388,12 @@ fn band_must_be_a_width_or_free() {
 /// The alignment against exact principal directions: on the paraboloid roof it agrees with
 /// the guide's figures (the measure is right); on the wave roof (nine umbilics, directions
 /// turning up to 40° a metre between them) every edge more than an edge length inside the
-/// plan counts, band and cones' disks included: 7.4° mean / 30° p95 with 97 singular vertices
+/// plan counts, band and cones' disks included: 7.5° mean / 29° p95 with 101 singular vertices
 /// (the guide's figures, outside them, meet the targets: the test above).
 #[test]
 fn bench_remesh_measures_against_exact_principal_directions() {
-    let run = |args: &[&str]| {
-        let out = nervi(args);
-        assert_success(&out);
-        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
-    };
     let f = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap();
-    let p = run(&["bench", "remesh", "--grid", "60", "--edge", "0.4"]);
+    let p = stdout_json(&["bench", "remesh", "--grid", "60", "--edge", "0.4"]);
     assert!(f(&p, "exact_alignment_edges") > 300.0, "{p}");
     assert!(f(&p, "exact_alignment_mean_deg") <= 5.0, "{p}");
     assert!(f(&p, "exact_alignment_p95_deg") <= 12.0, "{p}");
@@ -411,7 +407,7 @@ fn bench_remesh_measures_against_exact_principal_directions() {
         f(&p, "field_alignment_p95_deg") >= f(&p, "field_alignment_mean_deg"),
         "{p}"
     );
-    let w = run(&["bench", "remesh", "--roof", "wave"]);
+    let w = stdout_json(&["bench", "remesh", "--roof", "wave"]);
     println!("wave roof: {w}");
     assert_eq!(w["roof"], "wave");
     assert_eq!(w["input_triangles"].as_u64(), Some(2 * 80 * 80));

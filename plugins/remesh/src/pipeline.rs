@@ -280,8 +280,10 @@ pub fn remesh_with_progress(
         tree.closest(x)
             .map_or(DVec3::X, |c| field.direction(c.triangle))
     };
-    let in_band = band_faces(wm, wp, band);
-    let settle_faces = band_faces(wm, wp, band.map(|b| b + SETTLE_MARGIN * h));
+    // One distance pass serves both: the band (for the metrics) and the settling zone.
+    let near = boundary_distance(wm, wp, band.map(|b| b + SETTLE_MARGIN * h));
+    let in_band: Vec<bool> = near.iter().map(|&d| band.is_some_and(|b| d <= b)).collect();
+    let settle_faces: Vec<bool> = near.iter().map(|d| d.is_finite()).collect();
     let settle_at = |x: DVec3| tree.closest(x).is_some_and(|c| settle_faces[c.triangle]);
     let settle_in = band.map(|_| &settle_at as &dyn Fn(DVec3) -> bool);
     let mut ex = clean_up(ex, &surface, h, max_degree, &field_at, s.relax, settle_in)?;
@@ -702,16 +704,13 @@ fn lift_worst_corners(mut data: MeshData, surface: &Surface, h: f64) -> MeshData
         let mut moved = false;
         for v in vertices {
             let n = m.vertex_normal(p, v);
-            let (t1, t2) = (
-                n.any_orthonormal_vector(),
-                n.cross(n.any_orthonormal_vector()),
-            );
-            let onto = |x: DVec3| surface.on_surface(x);
+            let t1 = n.any_orthonormal_vector();
+            let t2 = n.cross(t1);
             let (mut best, mut best_x) = (around_quality(m, p, v, p[v], n), p[v]);
             for step in LIFT_STEPS {
                 for k in 0..8 {
                     let a = k as f64 * std::f64::consts::FRAC_PI_4;
-                    let x = onto(best_x + step * h * (t1 * a.cos() + t2 * a.sin()));
+                    let x = surface.on_surface(best_x + step * h * (t1 * a.cos() + t2 * a.sin()));
                     let q = around_quality(m, p, v, x, n);
                     if q > best + 1e-9 {
                         (best, best_x) = (q, x);
@@ -821,12 +820,14 @@ fn common_support(a: Support, b: Support) -> Support {
     if strength(a) <= strength(b) { a } else { b }
 }
 
-fn band_faces(m: &PolyMesh, p: &[DVec3], band: Option<f64>) -> Vec<bool> {
-    let mut in_band = vec![false; m.n_faces()];
-    if let Some(b) = band {
-        for (f, _, _) in boundary_band(m, p, b) {
-            in_band[f] = true;
+/// Per face, its distance from the boundary if within `reach` (see [`boundary_band`]), else ∞;
+/// all ∞ without a reach (a free boundary).
+fn boundary_distance(m: &PolyMesh, p: &[DVec3], reach: Option<f64>) -> Vec<f64> {
+    let mut dist = vec![f64::INFINITY; m.n_faces()];
+    if let Some(r) = reach {
+        for (f, _, d) in boundary_band(m, p, r) {
+            dist[f] = d;
         }
     }
-    in_band
+    dist
 }
