@@ -173,5 +173,16 @@ fn pipeline_meets_the_thesis_criteria_on_the_bundled_roofs() {
         let met = post["criteria_met_at_step"].as_u64();
         assert!(met.is_some_and(|k| k <= 10), "{name}: {post}");
         assert_eq!(r["criteria_met"], true);
+        // The remesh targets of quads and deviation, at the automatic band. The bulb's 28-edge
+        // hole beside its cones, once one face split along chords, sagged to 0.69 %.
+        let remesh = &r["remesh"]["metrics"];
+        assert!(
+            remesh["quad_fraction"].as_f64().unwrap() >= 0.97,
+            "{name}: {remesh}"
+        );
+        assert!(
+            remesh["hausdorff_relative"].as_f64().unwrap() <= 0.005,
+            "{name}: {remesh}"
+        );
     }
 }

@@ -347,10 +347,11 @@ fn wave_roof_meets_the_remeshing_targets_with_the_default_band() {
     }
 }
 
-/// The bulb at 1 m: around the field's cone at its pole the extraction leaves a hole of 33
-/// edges. Two lattice points there, 36 mm apart on different faces, used to be welded into a
-/// pinched vertex (an error); now the hole is closed by a patch of quads, which the metrics
-/// report, and the surface stays covered.
+/// The bulb at 1 m: around the field's cone at its pole the extraction leaves a hole (21
+/// edges). Two lattice points there, 36 mm apart on different faces, used to be welded into a
+/// pinched vertex (an error); now the hole is patched with interior vertices, which the
+/// cleanup pairs into quads (97.5 % quads when it was one face split along chords, 98.2 %
+/// now), the metrics report it, and the surface stays covered.
 #[test]
 fn bulb_pole_hole_is_closed_and_reported() {
     let json_path = tmp("bulb_pole.json");
@@ -367,7 +368,7 @@ fn bulb_pole_hole_is_closed_and_reported() {
     assert!(m["hausdorff_relative"].as_f64().unwrap() <= 0.005, "{m}");
     assert!(m["largest_filled_hole"].as_u64().unwrap() > 16, "{m}");
     assert_eq!(m["flipped_faces"].as_u64(), Some(0), "{m}");
-    assert!(m["quad_fraction"].as_f64().unwrap() >= 0.95, "{m}");
+    assert!(m["quad_fraction"].as_f64().unwrap() >= 0.97, "{m}");
 }
 
 #[test]

@@ -6,7 +6,8 @@
 //!   the input boundary arc is triangulated (the cleanup pairs the triangles into quads),
 //!   new vertices spaced about h along the arc and one on every input corner;
 //! - a *hole*: a small boundary loop of the output other than the one along each input
-//!   boundary loop becomes one face (split into quads later).
+//!   boundary loop gets a patch of faces with interior vertices (`patch`), or, too small to
+//!   hold one, becomes one face (split into quads later).
 
 use crate::RemeshError;
 use crate::extract::{Extracted, manifold_faces};
@@ -27,8 +28,7 @@ const MAX_HOLE: usize = 64;
 /// rather than joined to it by slivers.
 const SNAP: f64 = 0.3;
 
-/// What a fill added: faces, and the edges of the largest hole it closed by one face (0:
-/// none; a large one becomes a patch of quads coarser than the lattice).
+/// What a fill added: faces, and the edges of the largest hole it closed (0: none).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Filled {
     pub faces: usize,
@@ -37,7 +37,12 @@ pub struct Filled {
 
 /// Fills boundary gaps and holes of `ex` (positions already on the surface, every vertex used
 /// by a face).
-pub fn fill_gaps(ex: &mut Extracted, surface: &Surface, h: f64) -> Result<Filled, RemeshError> {
+pub fn fill_gaps(
+    ex: &mut Extracted,
+    surface: &Surface,
+    h: f64,
+    dir: &dyn Fn(DVec3) -> DVec3,
+) -> Result<Filled, RemeshError> {
     let mesh = mesh_of(ex, "filling gaps")?;
     let before = ex.faces.len();
     for &v in mesh.boundary_loops().iter().flatten() {
@@ -56,7 +61,7 @@ pub fn fill_gaps(ex: &mut Extracted, surface: &Surface, h: f64) -> Result<Filled
     let mut largest_hole = 0;
     for (lp, hole) in mesh.boundary_loops().iter().zip(hole) {
         if hole {
-            close_loop(ex, lp);
+            close_loop(ex, surface, lp, h, dir);
             largest_hole = largest_hole.max(lp.len());
             continue;
         }
@@ -92,13 +97,19 @@ fn mesh_of(ex: &Extracted, before: &str) -> Result<PolyMesh, RemeshError> {
 }
 
 /// Closes the holes of `ex` (e.g. left by the cleanup).
-pub fn close_holes(ex: &mut Extracted, surface: &Surface, h: f64) -> Result<Filled, RemeshError> {
+pub fn close_holes(
+    ex: &mut Extracted,
+    surface: &Surface,
+    h: f64,
+    dir: &dyn Fn(DVec3) -> DVec3,
+) -> Result<Filled, RemeshError> {
     let mesh = mesh_of(ex, "closing holes")?;
     let mut filled = Filled::default();
     let hole = holes(ex, surface, mesh.boundary_loops(), h, MAX_HOLE);
     for (lp, _) in mesh.boundary_loops().iter().zip(hole).filter(|(_, h)| *h) {
-        close_loop(ex, lp);
-        filled.faces += 1;
+        let before = ex.faces.len();
+        close_loop(ex, surface, lp, h, dir);
+        filled.faces += ex.faces.len() - before;
         filled.largest_hole = filled.largest_hole.max(lp.len());
     }
     Ok(filled)
@@ -127,9 +138,18 @@ pub fn check_no_holes(ex: &Extracted, surface: &Surface, h: f64) -> Result<(), R
     )))
 }
 
-/// The face that closes a boundary loop (which runs the other way round).
-fn close_loop(ex: &mut Extracted, lp: &[usize]) {
-    ex.faces.push(lp.iter().rev().copied().collect());
+/// Closes a hole's boundary loop: by a patch with interior vertices where a lattice point
+/// fits, else by one face (the loop the other way round).
+fn close_loop(
+    ex: &mut Extracted,
+    surface: &Surface,
+    lp: &[usize],
+    h: f64,
+    dir: &dyn Fn(DVec3) -> DVec3,
+) {
+    if !crate::patch::patch_hole(ex, surface, lp, h, dir) {
+        ex.faces.push(lp.iter().rev().copied().collect());
+    }
 }
 
 /// Per output boundary loop: whether it is a hole of at most `max` edges.

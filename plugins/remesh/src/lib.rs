@@ -19,6 +19,7 @@ pub mod field;
 pub mod fill;
 pub mod guide;
 pub mod metrics;
+pub mod patch;
 pub mod pipeline;
 pub mod plugin;
 pub mod position;

@@ -48,8 +48,8 @@ pub struct RemeshMetrics {
     /// Interior vertices whose faces fold over each other (see [`is_folded`]): overlaps that
     /// keep every face the right way up.
     pub folded_vertices: usize,
-    /// Edges of the largest hole the extraction left that was closed by one face and split
-    /// into quads (0: none): a patch coarser than the lattice, typically around a cone.
+    /// Edges of the largest hole the extraction left (0: none), typically around a cone: it
+    /// is patched with interior vertices, or, too small for one, closed by one face.
     pub largest_filled_hole: usize,
     /// The boundary band the field was designed with, in edge lengths (`None`: free).
     pub band: Option<f64>,

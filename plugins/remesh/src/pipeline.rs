@@ -274,12 +274,12 @@ pub fn remesh_with_progress(
     ex.faces = remove_spikes(&ex.positions, &ex.corner, std::mem::take(&mut ex.faces));
     weld(&mut ex, WELD * h);
     let mut ex = compact(ex)?;
-    let gaps = fill_gaps(&mut ex, &surface, h)?;
-    settle(&mut ex, &surface, s.relax);
     let field_at = |x: DVec3| {
         tree.closest(x)
             .map_or(DVec3::X, |c| field.direction(c.triangle))
     };
+    let gaps = fill_gaps(&mut ex, &surface, h, &field_at)?;
+    settle(&mut ex, &surface, s.relax);
     // One distance pass serves both: the band (for the metrics) and the settling zone.
     let near = boundary_distance(wm, wp, band.map(|b| b + SETTLE_MARGIN * h));
     let in_band: Vec<bool> = near.iter().map(|&d| band.is_some_and(|b| d <= b)).collect();
@@ -287,7 +287,7 @@ pub fn remesh_with_progress(
     let settle_at = |x: DVec3| tree.closest(x).is_some_and(|c| settle_faces[c.triangle]);
     let settle_in = band.map(|_| &settle_at as &dyn Fn(DVec3) -> bool);
     let mut ex = clean_up(ex, &surface, h, max_degree, &field_at, s.relax, settle_in)?;
-    let holes = close_holes(&mut ex, &surface, h)?;
+    let holes = close_holes(&mut ex, &surface, h, &field_at)?;
     if holes.faces > 0 {
         settle(&mut ex, &surface, s.relax);
         ex = clean_up(ex, &surface, h, max_degree, &field_at, s.relax, settle_in)?;
