@@ -69,7 +69,7 @@ pub fn patch_hole(
     // Heights of the loop above the plane, interpolated inward (inverse squared distance),
     // start each new vertex near the surface before the closest-point projection.
     let heights: Vec<f64> = pts.iter().map(|&p| (p - centre).dot(normal)).collect();
-    let ids: Vec<usize> = inner
+    let lifted: Vec<DVec3> = inner
         .iter()
         .map(|&q| {
             let (mut sw, mut sh) = (0.0, 0.0);
@@ -78,9 +78,22 @@ pub fn patch_hole(
                 sw += w;
                 sh += w * z;
             }
-            let guess = centre + q.x * x + q.y * y + (sh / sw) * normal;
-            ex.push_vertex(surface.on_surface(guess), normal, false, false)
+            surface.on_surface(centre + q.x * x + q.y * y + (sh / sw) * normal)
         })
+        .collect();
+    // A lift onto another sheet of the surface (a fold) turns a triangle over: keep the hole
+    // for the one-face closure then.
+    let at = |k: usize| if k < m { pts[k] } else { lifted[k - m] };
+    let upright = tris.iter().all(|t| {
+        let (a, b, c) = (at(t[0]), at(t[1]), at(t[2]));
+        (b - a).cross(c - a).dot(normal) > 0.0
+    });
+    if !upright {
+        return false;
+    }
+    let ids: Vec<usize> = lifted
+        .iter()
+        .map(|&p| ex.push_vertex(p, normal, false, false))
         .collect();
     let id = |k: usize| if k < m { poly[k] } else { ids[k - m] };
     ex.faces
