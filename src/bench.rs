@@ -268,11 +268,15 @@ pub fn run_align(
         let m = world.get::<Metrics>(e).unwrap();
         let mean = m.get("alignment_mean_deg").unwrap_or(f64::NAN);
         first.get_or_insert(mean);
+        let t = r.timings;
         line(json!({
             "step": k + 1,
-            "step_ms": r.timings.step_ms,
-            "rows_ms": r.timings.rows_ms,
-            "factor_ms": r.timings.factor_ms,
+            "step_ms": t.step_ms,
+            "rows_ms": t.rows_ms,
+            "assembly_ms": t.assembly_ms,
+            "factor_ms": t.factor_ms,
+            "solve_ms": t.solve_ms,
+            "metrics_ms": t.metrics_ms,
             "trials": r.trials,
             "alignment_mean_deg": mean,
             "equilibrium_mean_pct": m.get("equilibrium_mean_pct"),

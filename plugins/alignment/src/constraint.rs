@@ -3,13 +3,19 @@
 //! Unknowns besides the positions, the equilibrium's force densities w and the shape
 //! operators Wᵢ of eq. 4.5 (`nervi_geometry::shape_operator`, a required term shared with the
 //! absolute-curvature target):
-//! - nᶠ per triangle (the shared face-normal block), the oriented unit normal of its face;
-//! - f̄ₑ = wₑ d̄ₑ, the projected force vector per edge (2);
-//! - S̄ᵢ, the projected stress tensor (3): S̄ᵢ = Σₑ sym(f̄ₑ d̄ₑᵀ) (eq. 4.4, no 1/Āᵢ);
+//! - S̄ᵢ, the projected stress tensor (3): S̄ᵢ = Σₑ wₑ sym(d̄ₑ d̄ₑᵀ) (eq. 4.4, no 1/Āᵢ);
 //! - λ₁, λ₂ and a₁, a₂ (2 + 6): Wᵢaₖ = λₖaₖ, |aₖ|² = 1, (a₁ + a₂)·n̂ᵢ = 0 with n̂ᵢ the mean of the
-//!   unknown normals of the faces at i;
+//!   exact oriented unit normals of the faces at i;
 //! - bᵢ = adj(S̄ᵢ) ā₂ (2), so that the Airy conjugacy ā₁ᵀ adj(S̄ᵢ) ā₂ = ā₁·bᵢ = 0 is quadratic;
 //!   skipped where the initial tangent plane is vertical (|n_z| < 0.01).
+//!
+//! §4.4.1 lowers S̄ᵢ's definition to degree 2 with per-edge force vectors f̄ₑ = wₑd̄ₑ, and the
+//! tangency row with per-face normal unknowns. The guided projection linearizes any
+//! differentiable row, so both are written directly in w and the positions instead, as the
+//! shape operator already is: those 5 unknowns per edge and 3 per face made the factor's
+//! separators thick. At 2,029 vertices they were 24k of 74k unknowns and took one factorization
+//! from 1.1·10¹⁰ to 1.4·10⁹ multiply-adds (`nervi bench align`). The §4.4.1 count of degrees of
+//! freedom is unchanged: each auxiliary came with the one equation that defined it.
 //!
 //! dₑ = v_target − v_origin of the edge's half-edge; both flip with the orientation, so each
 //! product is the edge's own. Per-vertex equations hold at the free interior vertices (a
@@ -21,17 +27,15 @@ use crate::measure::{is_aligned_vertex, measure};
 use bevy_ecs::prelude::*;
 use nervi_core::mesh::DVec3;
 use nervi_core::prelude::*;
-use nervi_core::solver::{Block, cols3};
+use nervi_core::solver::Block;
 use nervi_equilibrium::{Equilibrium, FORCE_DENSITIES};
-use nervi_geometry::planarity::{FACE_NORMALS, declare_face_normals, init_face_normals};
 use nervi_geometry::shape_operator::{
-    self, SHAPE, SYM3, ShapeOperator, edge_frame, push_oriented_normal_rows, read_shape,
-    shape_operators_eq45, sym_matrix, tangent_eigen,
+    self, SHAPE, SYM3, ShapeOperator, edge_frame, read_shape, shape_operators_eq45, sym_matrix,
+    tangent_eigen, unit_normal_jacobian,
 };
 
 const EIGENVALUES: &str = "alignment_eigenvalues";
 const DIRECTIONS: &str = "alignment_directions";
-const EDGE_FORCES: &str = "alignment_edge_forces";
 const STRESS: &str = "alignment_stress";
 const AIRY: &str = "alignment_airy";
 
@@ -128,7 +132,6 @@ impl Constraint for Alignment {
         let (nv, ne) = (mesh.n_vertices(), mesh.n_edges());
         let l = design.length_scale;
         let w_scale = shape_operator::declare(design, layout);
-        declare_face_normals(mesh, layout);
         // Equilibrium declares the force densities first (it is registered first); alone (the
         // finite-difference test), this term declares them itself.
         let fd_scale = match layout.block(FORCE_DENSITIES) {
@@ -137,7 +140,6 @@ impl Constraint for Alignment {
         };
         layout.add(EIGENVALUES, nv, 2, w_scale);
         layout.add(DIRECTIONS, nv, 6, 1.0);
-        layout.add(EDGE_FORCES, ne, 2, fd_scale * l);
         layout.add(STRESS, nv, 3, fd_scale * l * l);
         layout.add(AIRY, nv, 2, fd_scale * l * l);
     }
@@ -157,7 +159,6 @@ impl Constraint for Alignment {
     fn initialize(&self, design: &DesignRef, layout: &Layout, x: &mut [f64]) {
         let mesh = design.mesh;
         let p = design.initial;
-        init_face_normals(design, layout, x);
         // W itself is the shape-operator term's; its tangent eigenpairs are this term's.
         let block = |name: &str| layout.block(name).expect("declared in variables");
         let (lb, ab) = (block(EIGENVALUES), block(DIRECTIONS));
@@ -168,16 +169,10 @@ impl Constraint for Alignment {
                 x[ab.col(v, 3 * k)..ab.col(v, 3 * k) + 3].copy_from_slice(&a.to_array());
             }
         }
-        // Force vectors, stress and the Airy product from the force densities as initialized.
+        // Stress and the Airy product from the force densities as initialized.
         let fb = block(FORCE_DENSITIES);
-        let (eb, sb, bb) = (block(EDGE_FORCES), block(STRESS), block(AIRY));
+        let (sb, bb) = (block(STRESS), block(AIRY));
         let w: Vec<f64> = x[fb.range()].to_vec();
-        for (e, &we) in w.iter().enumerate() {
-            let (a, b, _) = edge_frame(mesh, e);
-            let d = p[b] - p[a];
-            x[eb.col(e, 0)] = we * d.x;
-            x[eb.col(e, 1)] = we * d.y;
-        }
         let s = nervi_equilibrium::stress_tensors(mesh, p, &w);
         for (v, sv) in s.iter().enumerate() {
             x[sb.col(v, 0)..sb.col(v, 0) + 3].copy_from_slice(sv);
@@ -190,46 +185,14 @@ impl Constraint for Alignment {
     fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows) {
         let mesh = design.mesh;
         let (aligned, airy) = Self::vertex_sets(design);
-        let nb = x.block(FACE_NORMALS);
         let wb = x.block(SHAPE);
         let lb = x.block(EIGENVALUES);
         let ab = x.block(DIRECTIONS);
         let fb = x.block(FORCE_DENSITIES);
-        let eb = x.block(EDGE_FORCES);
         let sb = x.block(STRESS);
         let bb = x.block(AIRY);
 
-        // Oriented triangle normals (for the tangency rows).
         let delta = shape_operator::normal_delta(design.length_scale);
-        out.par_fill(mesh.n_faces(), |f, out| {
-            push_oriented_normal_rows(x, nb, f, mesh.face(f), delta, out);
-        });
-
-        // Per edge at an aligned vertex: f̄ₑ − wₑd̄ₑ = 0.
-        out.par_fill(mesh.n_edges(), |e, out| {
-            let (a, b, _) = edge_frame(mesh, e);
-            if !(aligned[a] || aligned[b]) {
-                return;
-            }
-            let (pa, pb) = (x.position(a), x.position(b));
-            let d = pb - pa;
-            let w = x.x[fb.col(e, 0)];
-            let (ac, bc) = (x.position_cols(a), x.position_cols(b));
-            let inv = 1.0 / eb.scale;
-            for k in 0..2 {
-                let f = x.x[eb.col(e, k)];
-                out.push(
-                    &[
-                        (eb.col(e, k), inv),
-                        (fb.col(e, 0), -d[k] * inv),
-                        (bc[k], -w * inv),
-                        (ac[k], w * inv),
-                    ],
-                    (f - w * d[k]) * inv,
-                );
-            }
-        });
-
         // Per aligned vertex.
         out.par_fill(mesh.n_vertices(), |v, out| {
             if !aligned[v] {
@@ -240,7 +203,7 @@ impl Constraint for Alignment {
 
             let w = read_shape(x, wb, v);
 
-            // S̄ᵢ − Σₑ sym(f̄ₑ d̄ₑᵀ) = 0.
+            // S̄ᵢ − Σₑ wₑ sym(d̄ₑ d̄ₑᵀ) = 0.
             let s = read::<3>(x, sb, v);
             let inv = 1.0 / sb.scale;
             for (k, (p0, p1)) in [(0, 0), (1, 1), (0, 1)].into_iter().enumerate() {
@@ -249,14 +212,15 @@ impl Constraint for Alignment {
                 let mut value = s[k];
                 for &e in &incident {
                     let (a, b, _) = edge_frame(mesh, e);
-                    let f = [x.x[eb.col(e, 0)], x.x[eb.col(e, 1)]];
+                    let we = x.x[fb.col(e, 0)];
                     let d = x.position(b) - x.position(a);
-                    value -= 0.5 * (f[p0] * d[p1] + f[p1] * d[p0]);
+                    value -= we * d[p0] * d[p1];
+                    entries.push((fb.col(e, 0), -d[p0] * d[p1] * inv));
                     let (ac, bc) = (x.position_cols(a), x.position_cols(b));
+                    // ∂(d[p0]d[p1])/∂d[q] = d[r]; on the diagonal the two terms add up.
                     for (q, r) in [(p0, p1), (p1, p0)] {
-                        entries.push((eb.col(e, q), -0.5 * d[r] * inv));
-                        entries.push((bc[q], -0.5 * f[r] * inv));
-                        entries.push((ac[q], 0.5 * f[r] * inv));
+                        entries.push((bc[q], -we * d[r] * inv));
+                        entries.push((ac[q], we * d[r] * inv));
                     }
                 }
                 out.push(&entries, value * inv);
@@ -304,18 +268,24 @@ impl Constraint for Alignment {
                 );
             }
 
-            // (a₁ + a₂)·n̂ᵢ = 0, n̂ᵢ the mean unknown normal of the faces at i.
+            // (a₁ + a₂)·n̂ᵢ = 0, n̂ᵢ the mean oriented unit normal of the faces at i.
             let faces = mesh.vertex_faces(v);
             let inv_f = 1.0 / faces.len().max(1) as f64;
-            let n_hat = faces.iter().map(|&f| x.vec3(nb, f)).sum::<DVec3>() * inv_f;
             let sum_a = dirs[0].1 + dirs[1].1;
             entries.clear();
+            let mut n_hat = DVec3::ZERO;
+            for &f in &faces {
+                let face = mesh.face(f);
+                let ids = [face[0], face[1], face[2]];
+                let (n, dn) = unit_normal_jacobian(ids.map(|u| x.position(u)), delta);
+                n_hat += n * inv_f;
+                for (j, &u) in ids.iter().enumerate() {
+                    let cols = x.position_cols(u);
+                    entries.extend((0..3).map(|m| (cols[m], sum_a.dot(dn[j][m]) * inv_f)));
+                }
+            }
             for &(ac, _) in &dirs {
                 entries.extend((0..3).map(|j| (ac[j], n_hat[j])));
-            }
-            for &f in &faces {
-                let fc = cols3(nb, f);
-                entries.extend((0..3).map(|j| (fc[j], sum_a[j] * inv_f)));
             }
             out.push(&entries, sum_a.dot(n_hat));
 

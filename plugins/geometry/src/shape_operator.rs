@@ -25,7 +25,7 @@ use glam::DMat3;
 use nervi_core::curvature::symmetric_eigen3;
 use nervi_core::mesh::{DVec3, PolyMesh};
 use nervi_core::prelude::*;
-use nervi_core::solver::{Block, RowSink, cols3};
+use nervi_core::solver::Block;
 
 /// Block of the per-vertex operators Wᵢ (six components in [`SYM3`] order).
 pub const SHAPE: &str = "shape_operator";
@@ -213,33 +213,6 @@ pub fn unit_normal_jacobian(p: [DVec3; 3], delta: f64) -> (DVec3, [[DVec3; 3]; 3
 /// δ of [`unit_normal_jacobian`] for a design of length scale `length_scale`.
 pub fn normal_delta(length_scale: f64) -> f64 {
     NORMAL_REGULARIZATION * length_scale * length_scale
-}
-
-/// Rows nᶠ − n̂(positions) = 0 tying a face-normal unknown to its triangle's oriented unit
-/// normal (the alignment's tangency row reads such unknowns).
-pub fn push_oriented_normal_rows(
-    x: &Vars,
-    nb: &Block,
-    f: usize,
-    face: &[usize],
-    delta: f64,
-    out: &mut RowSink,
-) {
-    let ids = [face[0], face[1], face[2]];
-    let (hat, d) = unit_normal_jacobian(ids.map(|v| x.position(v)), delta);
-    let n = x.vec3(nb, f);
-    let nc = cols3(nb, f);
-    let cols = ids.map(|v| x.position_cols(v));
-    let mut entries = [(0usize, 0.0); 10];
-    for k in 0..3 {
-        entries[0] = (nc[k], 1.0);
-        for j in 0..3 {
-            for m in 0..3 {
-                entries[1 + 3 * j + m] = (cols[j][m], -d[j][m][k]);
-            }
-        }
-        out.push(&entries, n[k] - hat[k]);
-    }
 }
 
 /// Wᵢ(positions) at interior vertex `v` and its derivatives: per vertex of the ring (v first),
