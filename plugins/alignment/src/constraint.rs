@@ -27,7 +27,7 @@ use crate::measure::{is_aligned_vertex, measure};
 use bevy_ecs::prelude::*;
 use nervi_core::mesh::DVec3;
 use nervi_core::prelude::*;
-use nervi_core::solver::Block;
+use nervi_core::solver::{Block, entries};
 use nervi_equilibrium::{Equilibrium, FORCE_DENSITIES};
 use nervi_geometry::shape_operator::{
     self, SHAPE, SYM3, ShapeOperator, edge_frame, read_shape, shape_operators_eq45, sym_matrix,
@@ -223,6 +223,7 @@ impl Constraint for Alignment {
                         entries.push((ac[q], we * d[r] * inv));
                     }
                 }
+                entries::merge_repeated(&mut entries);
                 out.push(&entries, value * inv);
             }
 
@@ -287,6 +288,7 @@ impl Constraint for Alignment {
             for &(ac, _) in &dirs {
                 entries.extend((0..3).map(|j| (ac[j], n_hat[j])));
             }
+            entries::merge_repeated(&mut entries);
             out.push(&entries, sum_a.dot(n_hat));
 
             if !airy[v] {

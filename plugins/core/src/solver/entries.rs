@@ -2,6 +2,20 @@
 
 use crate::mesh::DVec3;
 
+/// Sums the entries of a repeated column into one (sorted by column): a row's k entries cost
+/// k²/2 products in the normal matrix, so a vertex written once per edge of its ring is cheaper
+/// written once.
+pub fn merge_repeated(entries: &mut Vec<(usize, f64)>) {
+    entries.sort_unstable_by_key(|&(c, _)| c);
+    entries.dedup_by(|next, kept| {
+        let same = next.0 == kept.0;
+        if same {
+            kept.1 += next.1;
+        }
+        same
+    });
+}
+
 /// Entries of ∂(g·u)/∂u for a 3-vector unknown u at `cols`.
 #[inline]
 pub fn vec3(cols: [usize; 3], g: DVec3) -> [(usize, f64); 3] {
@@ -97,5 +111,12 @@ mod tests {
         assert_eq!(&e[..3], &[(0, 2.0), (1, 0.0), (2, 1.0)]); // (a − b)·s
         assert_eq!(e[5], (5, 2.0)); // ∂/∂a_z = n_z s
         assert_eq!(e[8], (8, -2.0)); // ∂/∂b_z = −n_z s
+    }
+
+    #[test]
+    fn repeated_columns_merge_into_one_entry() {
+        let mut e = vec![(4, 1.0), (2, 0.5), (4, -3.0), (7, 2.0), (2, 0.25)];
+        merge_repeated(&mut e);
+        assert_eq!(e, vec![(2, 0.75), (4, -2.0), (7, 2.0)]);
     }
 }

@@ -47,24 +47,34 @@ impl<T: BlockValues> BlockKey<T> {
 }
 
 type Writer = fn(&mut EntityWorldMut, &Block, &[f64]);
+/// The id of a mirror's component, once registered.
+type ComponentOf = fn(&World) -> Option<bevy_ecs::component::ComponentId>;
 
 /// The mirrored blocks: after every step each one the layout has is written into its component.
 #[derive(Resource, Default, Clone)]
-pub struct BlockMirrors(Vec<(&'static str, Writer)>);
+pub struct BlockMirrors(Vec<(&'static str, Writer, ComponentOf)>);
 
 impl BlockMirrors {
     pub fn add<T: BlockValues>(&mut self, key: BlockKey<T>) {
         fn write<T: BlockValues>(e: &mut EntityWorldMut, b: &Block, values: &[f64]) {
             e.insert(T::from_block(values, b.dim));
         }
-        if !self.0.iter().any(|(name, _)| *name == key.name) {
-            self.0.push((key.name, write::<T>));
+        fn component<T: BlockValues>(w: &World) -> Option<bevy_ecs::component::ComponentId> {
+            w.component_id::<T>()
         }
+        if !self.0.iter().any(|(name, ..)| *name == key.name) {
+            self.0.push((key.name, write::<T>, component::<T>));
+        }
+    }
+
+    /// The components the mirrors write: the solver's own outputs, not edits of its inputs.
+    pub fn components(&self, world: &World) -> Vec<bevy_ecs::component::ComponentId> {
+        self.0.iter().filter_map(|(_, _, id)| id(world)).collect()
     }
 
     /// Writes every mirrored block of `layout` (values `x`) into `e`.
     pub fn write(&self, e: &mut EntityWorldMut, layout: &Layout, x: &[f64]) {
-        for (name, write) in &self.0 {
+        for (name, write, _) in &self.0 {
             if let Some(b) = layout.block(name) {
                 write(e, b, &x[b.range()]);
             }

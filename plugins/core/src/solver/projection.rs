@@ -210,18 +210,25 @@ fn evaluate(rows: &[Rows], terms: &[Term]) -> Evaluation {
 }
 
 /// Change ticks of the design's components but those the solver writes itself (positions are
-/// compared by value): the same ticks mean that nothing its rows depend on was edited.
+/// compared by value; the mirrored blocks, e.g. the force densities, are its outputs): the
+/// same ticks mean that nothing its rows depend on was edited.
 fn input_ticks(world: &World, e: EntityRef) -> Vec<(ComponentId, Tick)> {
-    let own = [
+    let mut own: Vec<ComponentId> = [
         world.component_id::<Positions>(),
         world.component_id::<Metrics>(),
         world.component_id::<super::SolverStats>(),
         world.component_id::<super::Unknowns>(),
-    ];
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    if let Some(mirrors) = world.get_resource::<super::BlockMirrors>() {
+        own.extend(mirrors.components(world));
+    }
     e.archetype()
         .components()
         .iter()
-        .filter(|id| !own.contains(&Some(**id)))
+        .filter(|id| !own.contains(id))
         .filter_map(|&id| Some((id, e.get_change_ticks_by_id(id)?.changed)))
         .collect()
 }
