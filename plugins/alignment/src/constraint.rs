@@ -12,10 +12,11 @@
 //! §4.4.1 lowers S̄ᵢ's definition to degree 2 with per-edge force vectors f̄ₑ = wₑd̄ₑ, and the
 //! tangency row with per-face normal unknowns. The guided projection linearizes any
 //! differentiable row, so both are written directly in w and the positions instead, as the
-//! shape operator already is: those 5 unknowns per edge and 3 per face made the factor's
-//! separators thick. At 2,029 vertices they were 24k of 74k unknowns and took one factorization
-//! from 1.1·10¹⁰ to 1.4·10⁹ multiply-adds (`nervi bench align`). The §4.4.1 count of degrees of
-//! freedom is unchanged: each auxiliary came with the one equation that defined it.
+//! shape operator already is: those 2 unknowns per edge and 3 per face made the factor's
+//! separators thick. At 2,029 vertices they were 24k of 74k unknowns; without them one
+//! factorization is 1.4·10⁹ multiply-adds instead of 1.1·10¹⁰ (`nervi bench align`). The
+//! §4.4.1 count of degrees of freedom is unchanged: each auxiliary came with the one equation
+//! that defined it.
 //!
 //! dₑ = v_target − v_origin of the edge's half-edge; both flip with the orientation, so each
 //! product is the edge's own. Per-vertex equations hold at the free interior vertices (a
