@@ -8,6 +8,7 @@
 use crate::extract::Extracted;
 use crate::surface::Surface;
 use glam::{DVec2, DVec3};
+use nervi_core::mesh::polygon::{contains, crossing_sides, distance_to_segment, signed_area};
 use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation};
 
 /// Loops of at most this many edges are closed by one face: it splits into two or three quads
@@ -103,20 +104,7 @@ pub fn patch_hole(
 
 /// Whether the polygon is counter-clockwise and no two of its sides cross or touch.
 fn is_simple_ccw(p: &[DVec2]) -> bool {
-    let m = p.len();
-    let area: f64 = (0..m).map(|i| p[i].perp_dot(p[(i + 1) % m])).sum();
-    if m < 3 || area <= 0.0 {
-        return false;
-    }
-    let cross = |a: DVec2, b: DVec2, c: DVec2, d: DVec2| {
-        let s = |u: DVec2, v: DVec2, w: DVec2| (v - u).perp_dot(w - u);
-        s(a, b, c) * s(a, b, d) <= 0.0 && s(c, d, a) * s(c, d, b) <= 0.0
-    };
-    (0..m).all(|i| {
-        (i + 2..m)
-            .filter(|&j| (j + 1) % m != i)
-            .all(|j| !cross(p[i], p[(i + 1) % m], p[j], p[(j + 1) % m]))
-    })
+    p.len() >= 3 && signed_area(p) > 0.0 && crossing_sides(p).is_none()
 }
 
 /// The points of the lattice hℤ² (through the origin, the loop's centre) inside the polygon
@@ -131,34 +119,14 @@ fn lattice_inside(p: &[DVec2], h: f64) -> Vec<DVec2> {
     for j in range(lo.y, hi.y) {
         for i in range(lo.x, hi.x) {
             let q = DVec2::new(i as f64 * h, j as f64 * h);
-            let clear = (0..m).all(|k| segment_distance(q, p[k], p[(k + 1) % m]) >= CLEARANCE * h);
-            if clear && winding(p, q) != 0 {
+            let clear =
+                (0..m).all(|k| distance_to_segment(q, p[k], p[(k + 1) % m]) >= CLEARANCE * h);
+            if clear && contains(p, q) {
                 out.push(q);
             }
         }
     }
     out
-}
-
-fn segment_distance(q: DVec2, a: DVec2, b: DVec2) -> f64 {
-    let t = ((q - a).dot(b - a) / (b - a).length_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
-    q.distance(a + t * (b - a))
-}
-
-/// Winding number of the polygon around `q`.
-fn winding(p: &[DVec2], q: DVec2) -> i32 {
-    let m = p.len();
-    let mut w = 0;
-    for k in 0..m {
-        let (a, b) = (p[k], p[(k + 1) % m]);
-        let side = (b - a).perp_dot(q - a);
-        if a.y <= q.y && b.y > q.y && side > 0.0 {
-            w += 1;
-        } else if a.y > q.y && b.y <= q.y && side < 0.0 {
-            w -= 1;
-        }
-    }
-    w
 }
 
 /// Counter-clockwise triangles (indices: the polygon's vertices, then `inner`) of the
@@ -189,7 +157,7 @@ fn triangulate(poly: &[DVec2], inner: &[DVec2]) -> Option<Vec<[usize; 3]>> {
         .map(|f| f.vertices().map(|v| index[&v.fix()]))
         .filter(|t| {
             let c = (all[t[0]] + all[t[1]] + all[t[2]]) / 3.0;
-            winding(poly, c) != 0
+            contains(poly, c)
         })
         .collect();
     Some(tris)

@@ -9,6 +9,7 @@ pub mod bvh;
 pub mod closest;
 mod geometry;
 pub mod obj;
+pub mod polygon;
 pub mod primitives;
 
 pub use geometry::{angle_between, bounding_box, max_and_mean};

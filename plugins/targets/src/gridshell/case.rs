@@ -170,7 +170,7 @@ impl GridshellCase {
             return Err("the polygon or the rises are not finite".into());
         }
         let plan = self.plan_polygon();
-        crate::michell::case::check_polygon(&plan)?;
+        nervi_core::mesh::polygon::check_polygon(&plan)?;
         for (k, v) in [
             ("edge", self.edge),
             ("quad_edge", self.quad_edge),
@@ -186,7 +186,7 @@ impl GridshellCase {
         }
         for h in &self.handle {
             let p = DVec2::from(h.point);
-            if !crate::michell::case::contains(&plan, p) || !h.z.is_finite() {
+            if !nervi_core::mesh::polygon::contains(&plan, p) || !h.z.is_finite() {
                 return Err(format!(
                     "handle at ({}, {}) is not inside the polygon",
                     p.x, p.y

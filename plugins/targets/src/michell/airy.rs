@@ -13,10 +13,11 @@
 //! frozen) turns each round into one sparse SPD solve.
 
 use super::case::MichellCase;
-use super::domain::{Domain, distance_to_segment};
+use super::domain::Domain;
 use super::strip::AiryStrip;
 use glam::DVec2;
 use nervi_core::curvature::symmetric_eigen2;
+use nervi_core::mesh::polygon::distance_to_segment;
 use nervi_core::solver::{Factor, Ordering, SymmetricPattern};
 
 /// Smallest IRLS ε, relative to the mean |Ĥ| of the least-squares start.

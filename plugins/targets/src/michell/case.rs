@@ -13,6 +13,7 @@
 //! Forces act at polygon vertices (a point on a side becomes a vertex of its own).
 
 use glam::DVec2;
+use nervi_core::mesh::polygon::{check_polygon, diameter, signed_area};
 use serde::Deserialize;
 
 #[derive(Debug, Clone, PartialEq)]
@@ -207,83 +208,4 @@ pub fn default_edge(polygon: &[DVec2]) -> f64 {
         .sum();
     let width = 2.0 * signed_area(polygon).abs() / perimeter.max(f64::MIN_POSITIVE);
     (diameter(polygon) / 12.0).min(width / 4.0)
-}
-
-pub fn diameter(polygon: &[DVec2]) -> f64 {
-    let mut d: f64 = 0.0;
-    for a in polygon {
-        for b in polygon {
-            d = d.max(a.distance(*b));
-        }
-    }
-    d
-}
-
-pub fn signed_area(polygon: &[DVec2]) -> f64 {
-    let n = polygon.len();
-    0.5 * (0..n)
-        .map(|i| polygon[i].perp_dot(polygon[(i + 1) % n]))
-        .sum::<f64>()
-}
-
-/// Proper crossing or touching of two segments.
-fn segments_cross(a: DVec2, b: DVec2, c: DVec2, d: DVec2) -> bool {
-    let o = |p: DVec2, q: DVec2, r: DVec2| (q - p).perp_dot(r - p);
-    let (d1, d2, d3, d4) = (o(c, d, a), o(c, d, b), o(a, b, c), o(a, b, d));
-    if d1 == 0.0 && d2 == 0.0 {
-        // Collinear: they cross where their projections overlap.
-        let t = |p: DVec2| (p - a).dot(b - a);
-        let (lo, hi) = (t(c).min(t(d)), t(c).max(t(d)));
-        return hi >= 0.0 && lo <= (b - a).length_squared();
-    }
-    (d1 * d2 <= 0.0) && (d3 * d4 <= 0.0)
-}
-
-/// Whether `p` lies inside the polygon (crossing number; points on the boundary may go
-/// either way).
-/// Ok when no two consecutive vertices coincide and no two sides cross.
-pub fn check_polygon(polygon: &[DVec2]) -> Result<(), String> {
-    let n = polygon.len();
-    let d = diameter(polygon);
-    for i in 0..n {
-        if polygon[i].distance(polygon[(i + 1) % n]) <= 1e-12 * d {
-            return Err(format!(
-                "polygon vertices {} and {} coincide",
-                i + 1,
-                (i + 1) % n + 1
-            ));
-        }
-    }
-    for i in 0..n {
-        for j in i + 1..n {
-            if j == i + 1 || (i == 0 && j == n - 1) {
-                continue;
-            }
-            let (a, b) = (polygon[i], polygon[(i + 1) % n]);
-            let (c, e) = (polygon[j], polygon[(j + 1) % n]);
-            if segments_cross(a, b, c, e) {
-                return Err(format!(
-                    "the polygon is not simple: side {} crosses side {}",
-                    i + 1,
-                    j + 1
-                ));
-            }
-        }
-    }
-    Ok(())
-}
-
-pub fn contains(polygon: &[DVec2], p: DVec2) -> bool {
-    let n = polygon.len();
-    let mut inside = false;
-    for i in 0..n {
-        let (a, b) = (polygon[i], polygon[(i + 1) % n]);
-        if (a.y > p.y) != (b.y > p.y) {
-            let x = a.x + (p.y - a.y) / (b.y - a.y) * (b.x - a.x);
-            if p.x < x {
-                inside = !inside;
-            }
-        }
-    }
-    inside
 }

@@ -5,6 +5,7 @@
 use super::case::{MichellCase, MichellError};
 use glam::{DVec2, DVec3};
 use nervi_core::mesh::MeshData;
+use nervi_core::mesh::polygon::{diameter, distance_to_segment, signed_area};
 use spade::{
     AngleLimit, ConstrainedDelaunayTriangulation, Point2, RefinementParameters, Triangulation,
 };
@@ -45,7 +46,7 @@ impl Domain {
             cdt.add_constraint(handles[i], handles[(i + 1) % n]);
         }
         let area = 3f64.sqrt() / 4.0 * edge * edge;
-        let polygon_area = super::case::signed_area(poly);
+        let polygon_area = signed_area(poly);
         let budget = (20.0 * polygon_area / area) as usize + 10 * n + 1000;
         let result = cdt.refine(
             RefinementParameters::<f64>::new()
@@ -88,7 +89,7 @@ impl Domain {
             })
             .collect();
         let data = MeshData::new(kept, &faces).map_err(|e| err(e.to_string()))?;
-        let tol = 1e-9 * super::case::diameter(poly);
+        let tol = 1e-9 * diameter(poly);
         let plan = |v: usize| DVec2::new(data.positions[v].x, data.positions[v].y);
         let corner: Vec<Option<usize>> = (0..data.positions.len())
             .map(|v| poly.iter().position(|p| p.distance(plan(v)) <= tol))
@@ -123,9 +124,4 @@ impl Domain {
         let p = self.data.positions[v];
         DVec2::new(p.x, p.y)
     }
-}
-
-pub fn distance_to_segment(p: DVec2, a: DVec2, b: DVec2) -> f64 {
-    let t = ((p - a).dot(b - a) / (b - a).length_squared()).clamp(0.0, 1.0);
-    p.distance(a + t * (b - a))
 }

@@ -379,7 +379,7 @@ impl TrussDomain {
 
     /// Distance outside the polygon (0 inside) and the unit direction away from it.
     fn outside(&self, segs: &[[DVec2; 2]], q: DVec2) -> (f64, DVec2) {
-        if self.polygon.len() < 3 || super::case::contains(&self.polygon, q) {
+        if self.polygon.len() < 3 || nervi_core::mesh::polygon::contains(&self.polygon, q) {
             return (0.0, DVec2::ZERO);
         }
         // The side's own outward normal (the polygon is counter-clockwise, `normal` points
@@ -639,7 +639,7 @@ pub fn post_optimize(
     let outside = (0..t.data.positions.len())
         .map(|v| domain.outside(&segs, t.data.positions[v].truncate()).0)
         .fold(0.0, f64::max);
-    if outside > DOMAIN_TOLERANCE * super::case::diameter(polygon) {
+    if outside > DOMAIN_TOLERANCE * nervi_core::mesh::polygon::diameter(polygon) {
         return Err(err(format!(
             "a node ended {outside:.3e} outside the polygon"
         )));
