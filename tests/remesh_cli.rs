@@ -369,6 +369,9 @@ fn bulb_pole_hole_is_closed_and_reported() {
     assert!(m["largest_filled_hole"].as_u64().unwrap() > 16, "{m}");
     assert_eq!(m["flipped_faces"].as_u64(), Some(0), "{m}");
     assert!(m["quad_fraction"].as_f64().unwrap() >= 0.97, "{m}");
+    // Lattice-sized faces over the hole, not chords across it: the member length CV is 0.149
+    // patched, 0.214 with the hole closed by one face split into quads.
+    assert!(m["edge_length_cv"].as_f64().unwrap() <= 0.18, "{m}");
 }
 
 #[test]
