@@ -1,9 +1,10 @@
 //! The patch over a hole the extraction left: the hole's loop, flattened into its mean plane,
 //! is triangulated (constrained Delaunay, spade) with interior vertices on a lattice of
 //! spacing h along the field, lifted onto the surface; the cleanup then pairs the triangles
-//! into quads. One face split along chords (the fallback, for a hole too small to hold a
-//! lattice point) spans the hole with edges up to its diameter, which sag off a curved
-//! surface: the bulb's 28-edge hole at 1.2 m put its remesh 0.69 % of the span off.
+//! into quads. One face split along chords (the fallback: a loop of at most
+//! [`MAX_ONE_FACE_HOLE`] edges, or one that folds or holds no lattice point) spans the hole
+//! with edges up to its diameter, which sag off a curved surface: a 28-edge hole on the bulb
+//! at 1.2 m put its remesh 0.69 % of the span off.
 
 use crate::extract::Extracted;
 use crate::surface::Surface;
