@@ -193,7 +193,16 @@ impl Constraint for Alignment {
         let sb = x.block(STRESS);
         let bb = x.block(AIRY);
 
+        // Each triangle's oriented unit normal and its derivatives, once (every tangency row
+        // of its three vertices reads them).
         let delta = shape_operator::normal_delta(design.length_scale);
+        let face_normals: Vec<_> = (0..mesh.n_faces())
+            .map(|f| {
+                let face = mesh.face(f);
+                let ids = [face[0], face[1], face[2]];
+                (ids, unit_normal_jacobian(ids.map(|u| x.position(u)), delta))
+            })
+            .collect();
         // Per aligned vertex.
         out.par_fill(mesh.n_vertices(), |v, out| {
             if !aligned[v] {
@@ -277,10 +286,8 @@ impl Constraint for Alignment {
             entries.clear();
             let mut n_hat = DVec3::ZERO;
             for &f in &faces {
-                let face = mesh.face(f);
-                let ids = [face[0], face[1], face[2]];
-                let (n, dn) = unit_normal_jacobian(ids.map(|u| x.position(u)), delta);
-                n_hat += n * inv_f;
+                let (ids, (n, dn)) = &face_normals[f];
+                n_hat += *n * inv_f;
                 for (j, &u) in ids.iter().enumerate() {
                     let cols = x.position_cols(u);
                     entries.extend((0..3).map(|m| (cols[m], sum_a.dot(dn[j][m]) * inv_f)));
