@@ -49,16 +49,7 @@ pub fn run_gp(b: &GpBench, mut line: impl FnMut(Value)) -> Result<(), String> {
         }));
         steps.push(t);
     }
-    // The floor: one numeric factorization of the last matrix, timed alone (median of 3).
-    let mut factor = {
-        let mut states = world.resource_mut::<SolverStates>();
-        let gp = states.0.get_mut(&e).expect("stepped design has a state");
-        (0..3)
-            .filter_map(|_| gp.time_factorization())
-            .collect::<Vec<_>>()
-    };
-    factor.sort_by(f64::total_cmp);
-    let factor_ms = factor.get(1).copied().unwrap_or(f64::NAN);
+    let factor_ms = factorization_ms(world, e);
     let n = steps.len().max(1) as f64;
     // Steady state excludes step 1 (symbolic analysis, first factorization).
     let steady: Vec<_> = steps.iter().skip(1).collect();
@@ -238,9 +229,10 @@ pub enum AlignPlan {
 pub fn run_align(
     plan: AlignPlan,
     iterations: usize,
-    ordering: Ordering,
+    settings: nervi_core::solver::SolverSettings,
     mut line: impl FnMut(Value),
 ) -> Result<(), String> {
+    let ordering = settings.ordering;
     use nervi_core::mesh::primitives::{disk, quad_grid, triangulate_quads};
     let mut data = match plan {
         AlignPlan::Disk { rings } if rings >= 2 => disk(10.0, rings, 3 * rings),
@@ -258,6 +250,7 @@ pub fn run_align(
         crate::scene::parse_constraint_list("equilibrium,alignment,closeness,fairness", None)?;
     let mut scene = Scene::from_mesh("bench", data, constraints)?;
     scene.settings.ordering = ordering;
+    scene.settings.backtrack = settings.backtrack;
     let mut app = crate::headless_app();
     let world = app.world_mut();
     let e = scene.spawn(world);
@@ -284,11 +277,14 @@ pub fn run_align(
         steps.push(r.timings.step_ms);
     }
     let steady = &steps[steps.len().min(1)..];
+    let factorization_ms = factorization_ms(world, e);
     let s = world.get::<SolverStats>(e).unwrap();
     let m = world.get::<Metrics>(e).unwrap();
     let mut summary = system_summary(vertices, ordering, s, &steps, steady);
     summary.extend(json_object(json!({
         "plan": format!("{plan:?}"),
+        "backtrack": settings.backtrack,
+        "factorization_ms": factorization_ms,
         "alignment_mean_deg_after_step_1": first,
         "alignment_mean_deg": m.get("alignment_mean_deg"),
         "alignment_p95_deg": m.get("alignment_p95_deg"),
@@ -297,6 +293,18 @@ pub fn run_align(
     })));
     line(Value::Object(summary));
     Ok(())
+}
+
+/// The floor of a step: one numeric factorization of the design's last normal matrix, timed
+/// alone (median of 5).
+fn factorization_ms(world: &mut bevy_ecs::world::World, e: bevy_ecs::entity::Entity) -> f64 {
+    let mut states = world.resource_mut::<SolverStates>();
+    let Some(gp) = states.0.get_mut(&e) else {
+        return f64::NAN;
+    };
+    let mut times: Vec<f64> = (0..5).filter_map(|_| gp.time_factorization()).collect();
+    times.sort_by(f64::total_cmp);
+    times.get(times.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
 /// The summary fields the alignment and curvature benches share: the system's size, the

@@ -158,6 +158,9 @@ enum Bench {
         /// auto, amd or nested_dissection.
         #[arg(long, default_value = "auto")]
         ordering: String,
+        /// Try half a rejected step before raising ε (`[solver] backtrack`).
+        #[arg(long)]
+        backtrack: bool,
     },
     /// Total absolute curvature minimization of a bumpy saddle on N × N triangulated cells
     /// (N = 52: 2,809 vertices, the size of the thesis's table 6.1, 18 iterations).
@@ -304,6 +307,7 @@ fn run(cli: Cli) -> Result<(), String> {
                     cells,
                     iterations,
                     ordering,
+                    backtrack,
                 },
         } => {
             let plan = match plan.as_str() {
@@ -311,9 +315,12 @@ fn run(cli: Cli) -> Result<(), String> {
                 "square" => nervi::bench::AlignPlan::Square { cells },
                 other => return Err(format!("--plan {other}: expected disk or square")),
             };
-            nervi::bench::run_align(plan, iterations, parse_ordering(&ordering)?, |v| {
-                println!("{v}")
-            })
+            let settings = nervi_core::solver::SolverSettings {
+                ordering: parse_ordering(&ordering)?,
+                backtrack,
+                ..Default::default()
+            };
+            nervi::bench::run_align(plan, iterations, settings, |v| println!("{v}"))
         }
         Command::Bench {
             what:

@@ -163,6 +163,11 @@ pub fn post_optimize(
         spec.tables.insert("equilibrium".into(), t);
     }
     spec.solver.iterations = Some(iterations);
+    // A fresh remesh starts far from equilibrium (its initial force fit is off by 100–300 %
+    // on the bundled roofs), where full Gauss–Newton steps overshoot the bilinear
+    // equilibrium rows: half a rejected step, on the same factorization, got the bulb's
+    // post-optimization to the criteria in 10 steps where raising ε alone needed 11.
+    spec.solver.backtrack = Some(true);
     spec.save(&post_scene, &stage.about)?;
     let post = Scene::load(&post_scene).map_err(|e| e.to_string())?;
     let (app, e, stats, per_step, seconds) = solve_stage(stage.name, &post, iterations)?;

@@ -192,13 +192,14 @@ fn a_misaligned_dome_ends_aligned() {
     assert!(metric(&app, e, "equilibrium_mean_pct") < 1.0);
 }
 
-/// The default ordering keeps AMD unless nested dissection saves a quarter of the fill
-/// (`AUTO_ND_FILL`). On the alignment at 676 vertices it saves 17 % (5.06M against 6.10M
-/// factor entries; with face-normal and cₑ unknowns in the shape operator it saved a third).
+/// The default ordering keeps AMD unless nested dissection (with the per-vertex auxiliaries
+/// eliminated first) needs at most `AUTO_ND_FLOPS` of its multiply-adds. On the alignment at
+/// 676 vertices it needs 0.95 of AMD's, so AMD is kept (at 2,029 vertices 0.69: nested
+/// dissection).
 #[test]
-fn auto_ordering_follows_the_fill_rule() {
+fn auto_ordering_follows_the_flops_rule() {
     use nervi_core::solver::{DesignSettings, Ordering};
-    let nnz = |ordering| {
+    let flops = |ordering| {
         let mut data = disk(10.0, 15, 45);
         lift(&mut data, |x, y| {
             4.0 - 0.02 * x * x - 0.035 * y * y + 0.01 * x * y
@@ -212,15 +213,17 @@ fn auto_ordering_follows_the_fill_rule() {
         app.world_mut()
             .entity_mut(e)
             .insert(DesignSettings(settings));
-        solve(app.world_mut(), e, 1, |_, _| {}).unwrap().factor_nnz
+        solve(app.world_mut(), e, 1, |_, _| {})
+            .unwrap()
+            .factor_flops
     };
     let (auto, amd, nd) = (
-        nnz(Ordering::Auto),
-        nnz(Ordering::Amd),
-        nnz(Ordering::NestedDissection),
+        flops(Ordering::Auto),
+        flops(Ordering::Amd),
+        flops(Ordering::NestedDissection),
     );
     assert!(nd < amd, "nd {nd}, amd {amd}");
-    let expected = if nd as f64 <= nervi_core::solver::AUTO_ND_FILL * amd as f64 {
+    let expected = if nd <= nervi_core::solver::AUTO_ND_FLOPS * amd {
         nd
     } else {
         amd

@@ -89,6 +89,14 @@ impl Damping {
         self.eps2 - old
     }
 
+    /// After a step accepted at half its length, the full one having reached `merit_ratio`
+    /// times the start: ε grows as for that rejection, and the next rejection starts the
+    /// growth factor afresh (this step was taken).
+    pub fn overshot(&mut self, merit_ratio: f64) {
+        self.reject(merit_ratio);
+        self.nu = 2.0;
+    }
+
     /// After a step `ratio` (> 1) times longer than the trust radius: ε² grows by that ratio
     /// (where ε dominates, the step shrinks like 1/ε²), at least doubling, without touching
     /// the growth factor of merit rejections (a long step says nothing about the model).

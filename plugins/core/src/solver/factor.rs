@@ -2,6 +2,7 @@
 //! pattern is unchanged.
 
 use super::sparse::SymmetricPattern;
+use super::supernodal::{Schedule, Workspace};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{
@@ -10,30 +11,48 @@ use faer::sparse::linalg::cholesky::{
 };
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
+use rayon::prelude::*;
 
 /// Fill-reducing ordering of the unknowns before factorization.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Ordering {
-    /// Both analysed once per layout; nested dissection where its factor has at most
-    /// [`AUTO_ND_FILL`] of AMD's non-zeros, else AMD.
+    /// Both analysed once per layout; nested dissection where its factorization takes at
+    /// most [`AUTO_ND_FLOPS`] of AMD's multiply-adds, else AMD.
     #[default]
     Auto,
     /// faer's approximate minimum degree.
     Amd,
-    /// METIS nested dissection (see `ordering.rs`).
+    /// METIS nested dissection of what is left once the single-element auxiliaries are
+    /// eliminated (see `ordering.rs`).
     NestedDissection,
 }
 
-/// Nested dissection must save this much fill to be chosen by [`Ordering::Auto`]: on the
-/// quad-dome grids its factor is 0.84–0.99 of AMD's and the steps are no faster; on the
-/// alignment at 676 vertices 0.83 (it was 0.67, and the steps 1.7× faster, while the shape
-/// operator had face-normal and edge unknowns).
-pub const AUTO_ND_FILL: f64 = 0.75;
+/// Nested dissection must need at most this fraction of AMD's multiply-adds to be chosen by
+/// [`Ordering::Auto`]. Measured with `nervi bench`: the 100 × 100 quad dome with
+/// equilibrium needs 0.93 of AMD's and factorizes no faster (265 against 230–265 ms); with
+/// planarity and fairness 0.51, 75 against 109 ms; the alignment at 2,029 vertices 0.69
+/// (disk) and 0.78 (square), 56–58 against 63–66 ms and 45–54 against 49–61 ms. Nested
+/// dissection's balanced tree also parallelizes better.
+pub const AUTO_ND_FLOPS: f64 = 0.85;
 
 /// A numeric Cholesky factor LLᵀ = P N Pᵀ of the normal matrix.
+///
+/// The ordering P is applied once, at the analysis: the factor keeps the permuted pattern and,
+/// per permuted slot, the slot of N it copies (faer would rebuild PNPᵀ at every factorization).
+/// The numeric factorization of a supernodal factor is [`super::supernodal`]'s, parallel over
+/// the elimination tree; a simplicial one (small systems) is faer's.
 pub struct Factor {
     symbolic: SymbolicCholesky<usize>,
+    /// fwd[new] = old, inv[old] = new.
+    fwd: Vec<usize>,
+    inv: Vec<usize>,
+    permuted: SymmetricPattern,
+    /// Per slot of the permuted pattern, the slot of N it holds.
+    gather: Vec<usize>,
+    permuted_values: Vec<f64>,
     values: Vec<f64>,
+    schedule: Option<(Schedule, Workspace)>,
+    rhs: Vec<f64>,
     mem: MemBuffer,
     par: Par,
 }
@@ -52,47 +71,140 @@ fn par(parallel: bool) -> Par {
 }
 
 impl Factor {
+    /// Symbolic analysis of `pattern` with `ordering`.
     pub fn analyse(
         pattern: &SymmetricPattern,
         ordering: Ordering,
         parallel: bool,
     ) -> Result<Self, String> {
+        Self::analyse_with_locals(pattern, ordering, parallel, None)
+    }
+
+    /// As [`Factor::analyse`]; `local` marks unknowns that are auxiliaries of one mesh element
+    /// (see [`super::ordering::local_first`]), which nested dissection orders first.
+    pub fn analyse_with_locals(
+        pattern: &SymmetricPattern,
+        ordering: Ordering,
+        parallel: bool,
+        local: Option<&[bool]>,
+    ) -> Result<Self, String> {
         if ordering == Ordering::Auto {
             // Side by side: METIS costs about as much as AMD's analysis, and mostly loses.
             let (amd, nd) = rayon::join(
-                || Self::analyse(pattern, Ordering::Amd, parallel),
-                || Self::analyse(pattern, Ordering::NestedDissection, parallel),
+                || Self::analyse_with_locals(pattern, Ordering::Amd, parallel, None),
+                || Self::analyse_with_locals(pattern, Ordering::NestedDissection, parallel, local),
             );
             let amd = amd?;
             return match nd {
-                Ok(nd) if (nd.nnz() as f64) <= AUTO_ND_FILL * amd.nnz() as f64 => Ok(nd),
+                Ok(nd) if nd.flops() <= AUTO_ND_FLOPS * amd.flops() => Ok(nd),
                 _ => Ok(amd),
             };
         }
-        let par = par(parallel);
         let n = pattern.n;
-        // SAFETY-free: the pattern is built sorted, in bounds and without duplicates.
-        let sym =
-            SymbolicSparseColMatRef::new_checked(n, n, &pattern.col_ptr, None, &pattern.row_idx);
-        let perm;
-        let ord = match ordering {
-            Ordering::Amd | Ordering::Auto => SymmetricOrdering::Amd,
+        let (fwd, inv) = match ordering {
+            Ordering::Amd | Ordering::Auto => super::ordering::amd(pattern)?,
             Ordering::NestedDissection => {
-                perm = super::ordering::nested_dissection(pattern)?;
-                SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(&perm.0, &perm.1, n))
+                let none = vec![false; n];
+                super::ordering::local_first(pattern, local.unwrap_or(&none))?
             }
         };
-        let symbolic =
-            factorize_symbolic_cholesky(sym, Side::Lower, ord, CholeskySymbolicParams::default())
-                .map_err(|e| format!("symbolic Cholesky failed: {e:?}"))?;
+        let entries: Vec<(usize, usize)> = (0..n)
+            .flat_map(|j| {
+                let inv = &inv;
+                pattern.row_idx[pattern.col_ptr[j]..pattern.col_ptr[j + 1]]
+                    .iter()
+                    .map(move |&i| (inv[i], inv[j]))
+            })
+            .collect();
+        let (permuted, slot) = SymmetricPattern::from_entries(n, &entries);
+        let mut gather = vec![usize::MAX; permuted.nnz()];
+        for (k, &s) in slot.iter().enumerate() {
+            gather[s] = k;
+        }
+        let par = par(parallel);
+        // SAFETY-free: the pattern is built sorted, in bounds and without duplicates.
+        let sym =
+            SymbolicSparseColMatRef::new_checked(n, n, &permuted.col_ptr, None, &permuted.row_idx);
+        // The identity as a custom order: faer's `Identity` reads its input as the upper
+        // triangle whatever the side, and this copy happens once per analysis.
+        let identity: Vec<usize> = (0..n).collect();
+        let symbolic = factorize_symbolic_cholesky(
+            sym,
+            Side::Lower,
+            SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(&identity, &identity, n)),
+            CholeskySymbolicParams::default(),
+        )
+        .map_err(|e| format!("symbolic Cholesky failed: {e:?}"))?;
+        if let SymbolicCholeskyRaw::Simplicial(_) = symbolic.raw() {
+            // Small systems: faer's own path (it permutes at each factorization, a negligible
+            // copy here), which keeps their results as they were before the parallel
+            // factorization, bit for bit.
+            let original = SymbolicSparseColMatRef::new_checked(
+                n,
+                n,
+                &pattern.col_ptr,
+                None,
+                &pattern.row_idx,
+            );
+            let perm = faer::perm::PermRef::new_checked(&fwd, &inv, n);
+            let symbolic = factorize_symbolic_cholesky(
+                original,
+                Side::Lower,
+                SymmetricOrdering::Custom(perm),
+                CholeskySymbolicParams::default(),
+            )
+            .map_err(|e| format!("symbolic Cholesky failed: {e:?}"))?;
+            return Self::assemble(symbolic, None, par, (fwd, inv), permuted, gather);
+        }
+        let schedule = match symbolic.raw() {
+            SymbolicCholeskyRaw::Supernodal(s) => {
+                let threads = if parallel {
+                    rayon::current_num_threads()
+                } else {
+                    1
+                };
+                let schedule = Schedule::new(s, threads);
+                let workspace = schedule.workspace(n, threads)?;
+                Some((schedule, workspace))
+            }
+            SymbolicCholeskyRaw::Simplicial(_) => None,
+        };
+        Self::assemble(symbolic, schedule, par, (fwd, inv), permuted, gather)
+    }
+
+    /// The factor of a finished analysis: supernodal with a schedule (the matrix permuted
+    /// here), else simplicial on the original numbering (faer permutes).
+    fn assemble(
+        symbolic: SymbolicCholesky<usize>,
+        schedule: Option<(Schedule, Workspace)>,
+        par: Par,
+        (fwd, inv): (Vec<usize>, Vec<usize>),
+        permuted: SymmetricPattern,
+        gather: Vec<usize>,
+    ) -> Result<Self, String> {
         let scratch = symbolic
             .factorize_numeric_llt_scratch::<f64>(par, Default::default())
             .or(symbolic.solve_in_place_scratch::<f64>(1, par));
         let mem = MemBuffer::try_new(scratch).map_err(|_| "out of memory for Cholesky scratch")?;
         let values = vec![0.0; symbolic.len_val()];
+        let n = inv.len();
         Ok(Self {
             symbolic,
+            fwd,
+            inv,
+            permuted_values: vec![
+                0.0;
+                if schedule.is_some() {
+                    permuted.nnz()
+                } else {
+                    0
+                }
+            ],
+            permuted,
+            gather,
             values,
+            schedule,
+            rhs: vec![0.0; n],
             mem,
             par,
         })
@@ -101,6 +213,11 @@ impl Factor {
     /// Non-zeros of the factor L.
     pub fn nnz(&self) -> usize {
         self.symbolic.len_val()
+    }
+
+    /// The ordering as fwd[new] = old.
+    pub fn order(&self) -> &[usize] {
+        &self.fwd
     }
 
     /// Multiply-adds of one numeric factorization: Σⱼ cⱼ² over the column counts cⱼ of L (a
@@ -122,39 +239,91 @@ impl Factor {
         }
     }
 
+    /// Factorizes the matrix whose lower triangle on `pattern` (the analysed one) is `matrix`.
     pub fn factorize(
         &mut self,
         pattern: &SymmetricPattern,
         matrix: &[f64],
     ) -> Result<(), NotPositiveDefinite> {
-        let n = pattern.n;
-        let sym =
-            SymbolicSparseColMatRef::new_checked(n, n, &pattern.col_ptr, None, &pattern.row_idx);
-        let a = SparseColMatRef::new(sym, matrix);
-        self.symbolic
-            .factorize_numeric_llt::<f64>(
+        assert_eq!(pattern.nnz(), matrix.len());
+        assert_eq!(pattern.n, self.permuted.n, "not the analysed pattern");
+        let Some((schedule, workspace)) = &self.schedule else {
+            let n = pattern.n;
+            let sym = SymbolicSparseColMatRef::new_checked(
+                n,
+                n,
+                &pattern.col_ptr,
+                None,
+                &pattern.row_idx,
+            );
+            return self
+                .symbolic
+                .factorize_numeric_llt::<f64>(
+                    &mut self.values,
+                    SparseColMatRef::new(sym, matrix),
+                    Side::Lower,
+                    LltRegularization::default(),
+                    self.par,
+                    MemStack::new(&mut self.mem),
+                    Default::default(),
+                )
+                .map(|_| ())
+                .map_err(|_| NotPositiveDefinite);
+        };
+        let SymbolicCholeskyRaw::Supernodal(s) = self.symbolic.raw() else {
+            unreachable!("a schedule belongs to a supernodal factor")
+        };
+        let gather = &self.gather;
+        self.permuted_values
+            .par_chunks_mut(1 << 14)
+            .enumerate()
+            .for_each(|(c, out)| {
+                for (k, v) in out.iter_mut().enumerate() {
+                    let from = gather[(c << 14) + k];
+                    *v = if from == usize::MAX {
+                        0.0
+                    } else {
+                        matrix[from]
+                    };
+                }
+            });
+        let p = &self.permuted;
+        schedule
+            .factorize(
+                s,
+                (&p.col_ptr, &p.row_idx, &self.permuted_values),
                 &mut self.values,
-                a,
-                Side::Lower,
-                LltRegularization::default(),
-                self.par,
-                MemStack::new(&mut self.mem),
-                Default::default(),
+                workspace,
             )
-            .map(|_| ())
             .map_err(|_| NotPositiveDefinite)
     }
 
     /// Overwrites `rhs` with N⁻¹ rhs.
     pub fn solve_in_place(&mut self, rhs: &mut [f64]) {
         let n = rhs.len();
+        assert_eq!(n, self.inv.len());
         let l = LltRef::new(&self.symbolic, &self.values);
+        if self.schedule.is_none() {
+            l.solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(rhs, n, 1),
+                self.par,
+                MemStack::new(&mut self.mem),
+            );
+            return;
+        }
+        for (i, &v) in rhs.iter().enumerate() {
+            self.rhs[self.inv[i]] = v;
+        }
         l.solve_in_place_with_conj(
             Conj::No,
-            MatMut::from_column_major_slice_mut(rhs, n, 1),
+            MatMut::from_column_major_slice_mut(&mut self.rhs, n, 1),
             self.par,
             MemStack::new(&mut self.mem),
         );
+        for (i, v) in rhs.iter_mut().enumerate() {
+            *v = self.rhs[self.inv[i]];
+        }
     }
 }
 
@@ -221,6 +390,89 @@ mod tests {
         let f = Factor::analyse(&p, Ordering::Amd, false).unwrap();
         let n = n as f64;
         assert_eq!(f.flops(), n * (n + 1.0) * (2.0 * n + 1.0) / 6.0);
+    }
+
+    /// Rows over an m × m grid of nodes with two unknowns each, every row spanning a node's
+    /// 3 × 3 neighbourhood with pseudo-random weights: supernodal, with a wide top separator.
+    fn grid_rows(m: usize) -> (NormalPattern, Vec<f64>, Vec<f64>) {
+        let mut rows = RowPattern::default();
+        let mut w = Vec::new();
+        let mut seed = 12345u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        for j in 0..m {
+            for i in 0..m {
+                for k in 0..2 {
+                    for dj in -1i64..=1 {
+                        for di in -1i64..=1 {
+                            let (a, b) = (i as i64 + di, j as i64 + dj);
+                            if a < 0 || b < 0 || a >= m as i64 || b >= m as i64 {
+                                continue;
+                            }
+                            let node = (a as usize + b as usize * m) as u32;
+                            rows.cols.extend([2 * node, 2 * node + 1]);
+                            w.extend([next(), next()]);
+                        }
+                    }
+                    let last = w.len() - 2 + k;
+                    w[last] += 4.0;
+                    rows.ends.push(rows.cols.len() as u32);
+                }
+            }
+        }
+        let n = 2 * m * m;
+        let p = NormalPattern::new(n, &rows);
+        let mut vals = vec![0.0; p.nnz()];
+        p.fill_matrix(&w, 1e-3, &mut vals);
+        let b: Vec<f64> = (0..n).map(|_| next()).collect();
+        (p, vals, b)
+    }
+
+    #[test]
+    fn parallel_supernodal_factor_solves_and_matches_the_sequential_one_bit_for_bit() {
+        let (p, vals, b) = grid_rows(40);
+        let mut solutions = Vec::new();
+        for parallel in [true, false] {
+            let mut f = Factor::analyse(&p, Ordering::NestedDissection, parallel).unwrap();
+            assert!(
+                matches!(f.symbolic.raw(), SymbolicCholeskyRaw::Supernodal(_)),
+                "the test needs a supernodal factor"
+            );
+            let (schedule, _) = f.schedule.as_ref().unwrap();
+            if parallel && rayon::current_num_threads() > 1 {
+                assert!(schedule.split(), "the tree is cut into subtrees");
+            }
+            f.factorize(&p, &vals).unwrap();
+            let mut y = b.clone();
+            f.solve_in_place(&mut y);
+            let mut ny = vec![0.0; y.len()];
+            p.mul(&vals, &y, &mut ny);
+            let err = ny
+                .iter()
+                .zip(&b)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(err < 1e-10, "parallel {parallel}: residual {err}");
+            solutions.push(y);
+        }
+        assert_eq!(solutions[0], solutions[1]);
+    }
+
+    #[test]
+    fn indefinite_supernodal_matrix_is_reported() {
+        let (p, mut vals, _) = grid_rows(30);
+        let d = p.diag_slot[p.n / 2];
+        vals[d] = -1e3;
+        let mut f = Factor::analyse(&p, Ordering::Amd, true).unwrap();
+        assert!(matches!(
+            f.symbolic.raw(),
+            SymbolicCholeskyRaw::Supernodal(_)
+        ));
+        assert!(f.factorize(&p, &vals).is_err());
     }
 
     #[test]

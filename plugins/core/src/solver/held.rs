@@ -49,6 +49,12 @@ impl Elimination {
         }
     }
 
+    /// The full column of compact column `k`.
+    #[inline]
+    pub fn full(&self, k: usize) -> usize {
+        self.full[k] as usize
+    }
+
     /// Number of unknowns solved for.
     pub fn len(&self) -> usize {
         self.full.len()

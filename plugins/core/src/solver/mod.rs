@@ -19,11 +19,12 @@ pub mod projection;
 pub mod rows;
 pub mod settings;
 pub mod sparse;
+pub(crate) mod supernodal;
 pub mod term;
 
 pub use cache::TopologyCache;
 pub use damping::{MAX_EPSILON, SUFFICIENT_DECREASE};
-pub use factor::{AUTO_ND_FILL, Factor, NotPositiveDefinite, Ordering};
+pub use factor::{AUTO_ND_FLOPS, Factor, NotPositiveDefinite, Ordering};
 pub use layout::{Block, Layout, LayoutBuilder, POSITIONS};
 pub use mirror::{BlockKey, BlockMirrors, BlockValues, NerviBlockExt};
 pub use projection::{GuidedProjection, SolveError, StepReport};

@@ -153,19 +153,135 @@ fn metis_order(g: &Graph) -> Option<Vec<usize>> {
     (status == metis_sys::rstatus_et_METIS_OK).then(|| perm.iter().map(|&v| v as usize).collect())
 }
 
-/// Returns (fwd, inv): fwd[new] = old, inv[old] = new. `Err` if METIS fails.
-pub(crate) fn nested_dissection(p: &SymmetricPattern) -> Result<(Vec<usize>, Vec<usize>), String> {
-    let (quotient, members) = supervariables(&adjacency(p));
-    let order = metis_order(&quotient).ok_or("METIS could not order the normal matrix")?;
-    let fwd: Vec<usize> = order
-        .into_iter()
-        .flat_map(|s| members[s].iter().copied())
-        .collect();
-    let mut inv = vec![0; p.n];
+/// (fwd, inv) of an order given as fwd[new] = old.
+fn with_inverse(fwd: Vec<usize>) -> (Vec<usize>, Vec<usize>) {
+    let mut inv = vec![0; fwd.len()];
     for (new, &old) in fwd.iter().enumerate() {
         inv[old] = new;
     }
-    Ok((fwd, inv))
+    (fwd, inv)
+}
+
+/// faer's approximate minimum degree order of the pattern, as (fwd, inv): the one its own
+/// symbolic analysis computes (the same call on other input, such as the pattern with or
+/// without its diagonal, can order ties differently).
+pub(crate) fn amd(p: &SymmetricPattern) -> Result<(Vec<usize>, Vec<usize>), String> {
+    use faer::sparse::linalg::cholesky::{
+        CholeskySymbolicParams, SymmetricOrdering, factorize_symbolic_cholesky,
+    };
+    let n = p.n;
+    if n == 0 {
+        return Ok((Vec::new(), Vec::new()));
+    }
+    let sym =
+        faer::sparse::SymbolicSparseColMatRef::new_checked(n, n, &p.col_ptr, None, &p.row_idx);
+    let symbolic = factorize_symbolic_cholesky(
+        sym,
+        faer::Side::Lower,
+        SymmetricOrdering::Amd,
+        CholeskySymbolicParams::default(),
+    )
+    .map_err(|e| format!("AMD ordering failed: {e:?}"))?;
+    let perm = symbolic.perm().ok_or("AMD gave no permutation")?;
+    let (fwd, inv) = perm.arrays();
+    Ok((fwd.to_vec(), inv.to_vec()))
+}
+
+/// Largest group of local unknowns whose elimination is done first: their global
+/// neighbours become one clique, so a larger group would make the reduced graph dense.
+pub(crate) const MAX_LOCAL_GROUP: usize = 64;
+
+/// Orders the `local` unknowns first, group by group (a group is a connected set of local
+/// unknowns), then the rest by AMD on the graph that eliminating the groups leaves: each
+/// group's global neighbours joined into a clique. Returns (fwd, inv).
+pub(crate) fn local_first(
+    p: &SymmetricPattern,
+    local: &[bool],
+) -> Result<(Vec<usize>, Vec<usize>), String> {
+    let g = adjacency(p);
+    let n = p.n;
+    let mut group = vec![usize::MAX; n];
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    let mut local = local.to_vec();
+    for v in 0..n {
+        if !local[v] || group[v] != usize::MAX {
+            continue;
+        }
+        let id = groups.len();
+        let mut members = vec![v];
+        group[v] = id;
+        let mut k = 0;
+        while k < members.len() && members.len() <= MAX_LOCAL_GROUP {
+            for &u in g.nbrs(members[k]) {
+                if local[u] && group[u] == usize::MAX {
+                    group[u] = id;
+                    members.push(u);
+                }
+            }
+            k += 1;
+        }
+        if members.len() > MAX_LOCAL_GROUP {
+            // Too large to eliminate as one clique: these unknowns join the global graph.
+            for &u in &members {
+                local[u] = false;
+                group[u] = usize::MAX;
+            }
+            continue;
+        }
+        groups.push(members);
+    }
+    let globals: Vec<usize> = (0..n).filter(|&v| !local[v]).collect();
+    let mut gidx = vec![usize::MAX; n];
+    for (k, &v) in globals.iter().enumerate() {
+        gidx[v] = k;
+    }
+    let m = globals.len();
+    let mut adj: Vec<Vec<u32>> = globals
+        .iter()
+        .map(|&v| {
+            g.nbrs(v)
+                .iter()
+                .filter(|&&u| !local[u])
+                .map(|&u| gidx[u] as u32)
+                .collect()
+        })
+        .collect();
+    for members in &groups {
+        let mut nb: Vec<u32> = members
+            .iter()
+            .flat_map(|&v| g.nbrs(v).iter())
+            .filter(|&&u| !local[u])
+            .map(|&u| gidx[u] as u32)
+            .collect();
+        nb.sort_unstable();
+        nb.dedup();
+        for &a in &nb {
+            adj[a as usize].extend(nb.iter().filter(|&&b| b != a));
+        }
+    }
+    let mut col_ptr = vec![0usize; m + 1];
+    let mut row_idx = Vec::new();
+    for (k, list) in adj.iter_mut().enumerate() {
+        list.sort_unstable();
+        list.dedup();
+        row_idx.extend(list.iter().map(|&u| u as usize));
+        col_ptr[k + 1] = row_idx.len();
+    }
+    let reduced = Graph {
+        ptr: col_ptr,
+        adj: row_idx,
+        weight: vec![1; m],
+    };
+    let (quotient, members) = supervariables(&reduced);
+    let order = metis_order(&quotient).ok_or("METIS could not order the normal matrix")?;
+    let perm = order.into_iter().flat_map(|s| members[s].iter().copied());
+    let fwd: Vec<usize> = groups
+        .iter()
+        .flatten()
+        .copied()
+        .chain(perm.map(|k| globals[k]))
+        .collect();
+    Ok(with_inverse(fwd))
 }
 
 #[cfg(test)]
@@ -192,7 +308,7 @@ mod tests {
             }
         }
         let p = NormalPattern::new(m * m, &rows);
-        let (fwd, inv) = nested_dissection(&p).unwrap();
+        let (fwd, inv) = local_first(&p, &vec![false; m * m]).unwrap();
         let mut seen = vec![false; m * m];
         for &v in &fwd {
             assert!(!seen[v]);

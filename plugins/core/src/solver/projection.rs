@@ -496,7 +496,7 @@ impl GuidedProjection {
         sys.assemble(&self.rows, &terms, &self.elimination, &self.scales)?;
         let n = self.elimination.len();
         let mut symbolic_ms = 0.0;
-        if let Some(nnz) = sys.analyse_if_changed(n, settings)? {
+        if let Some(nnz) = sys.analyse_if_changed(n, settings, layout, &self.elimination)? {
             symbolic_ms = nnz.ms;
             self.stats.normal_nnz = nnz.normal;
             self.stats.factor_nnz = nnz.factor;
@@ -512,6 +512,8 @@ impl GuidedProjection {
         let mut accepted: Option<(Evaluation, f64)> = None;
         let mut step_size = 0.0;
         let max_trials = settings.max_trials.max(1);
+        // The merit ratio of a full step whose half was accepted.
+        let mut full_ratio = None;
         while trials.len() < max_trials {
             let solved = sys.solve(&mut self.damping)?;
             factor_ms += solved.factor_ms;
@@ -537,6 +539,7 @@ impl GuidedProjection {
                     merit: f64::INFINITY,
                     predicted_decrease: 0.0,
                     clipped: true,
+                    halved: false,
                     accepted: false,
                 });
                 let add = self.damping.shorten(largest / settings.trust_radius);
@@ -545,43 +548,42 @@ impl GuidedProjection {
             }
             let clipped =
                 settings.step_control && clip(&mut sys.y, positions, settings.trust_radius);
-            let predicted = start.merit - sys.model_merit();
-            self.x_trial.clone_from(&self.x);
-            self.elimination
-                .add_scaled(&sys.y, &self.scales, &mut self.x_trial);
-            let t = Instant::now();
-            let vars = Vars {
-                x: &self.x_trial,
-                layout,
+            let mut point = TrialPoint {
+                x: &self.x,
+                x_trial: &mut self.x_trial,
+                rows: &mut self.trial_rows,
+                elimination: &self.elimination,
+                scales: &self.scales,
             };
-            compute_rows(&mut self.trial_rows, &terms, &design, &vars);
-            rows_ms += ms(t);
-            let trial = evaluate(&self.trial_rows, &terms);
-            let merit = if trial.merit.is_finite() {
-                trial.merit
-            } else {
-                f64::INFINITY
-            };
-            let decrease = start.merit - merit;
-            // A step the model calls useless (at a minimum, up to round-off) is fine if it
-            // does not make things worse.
-            let ok = if !settings.step_control {
-                merit.is_finite()
-            } else if predicted > 1e-14 * start.merit.max(f64::MIN_POSITIVE) {
-                decrease >= SUFFICIENT_DECREASE * predicted
-            } else {
-                merit <= start.merit
-            };
-            trials.push(Trial {
-                epsilon: self.damping.epsilon(),
-                merit,
-                predicted_decrease: predicted,
-                clipped,
-                accepted: ok,
-            });
-            if ok {
+            let mut outcome = point.evaluate(sys, &terms, &design, layout, &start, settings);
+            rows_ms += outcome.rows_ms;
+            trials.push(outcome.record(self.damping.epsilon(), clipped, false));
+            if !outcome.ok
+                && settings.step_control
+                && settings.backtrack
+                && outcome.merit.is_finite()
+                && !clipped
+            {
+                // Backtrack before raising ε: half the step, on the same factorization (a
+                // Gauss–Newton step that overshoots a strongly nonlinear row usually
+                // decreases the merit at half its length, and rows cost a fraction of a
+                // factorization). Accepted, it still raises ε for the next step, as the
+                // full step's rejection would have.
+                full_ratio = Some(outcome.merit / start.merit.max(f64::MIN_POSITIVE));
+                sys.y.iter_mut().for_each(|d| *d *= 0.5);
+                let half = point.evaluate(sys, &terms, &design, layout, &start, settings);
+                rows_ms += half.rows_ms;
+                trials.push(half.record(self.damping.epsilon(), clipped, true));
+                if half.ok {
+                    outcome = half;
+                } else {
+                    full_ratio = None;
+                }
+            }
+            if outcome.ok {
                 step_size = sys.y.iter().map(|d| d.abs()).fold(0.0, f64::max);
-                accepted = Some((trial, decrease / predicted.max(f64::MIN_POSITIVE)));
+                let rho = (start.merit - outcome.merit) / outcome.predicted.max(f64::MIN_POSITIVE);
+                accepted = Some((outcome.evaluation, rho));
                 break;
             }
             if self.damping.exhausted() {
@@ -589,7 +591,7 @@ impl GuidedProjection {
             }
             let add = self
                 .damping
-                .reject(merit / start.merit.max(f64::MIN_POSITIVE));
+                .reject(outcome.merit / start.merit.max(f64::MIN_POSITIVE));
             sys.add_to_diagonal(add);
         }
         let rejected = trials.iter().filter(|t| !t.accepted).count();
@@ -597,8 +599,10 @@ impl GuidedProjection {
             Some((evaluation, rho)) => {
                 std::mem::swap(&mut self.x, &mut self.x_trial);
                 std::mem::swap(&mut self.rows, &mut self.trial_rows);
-                if settings.step_control {
-                    self.damping.accept(rho);
+                match full_ratio {
+                    _ if !settings.step_control => {}
+                    Some(ratio) => self.damping.overshot(ratio),
+                    None => self.damping.accept(rho),
                 }
                 (evaluation, true)
             }
@@ -725,6 +729,87 @@ fn clip(y: &mut [f64], positions: usize, radius: f64) -> bool {
     }
 }
 
+/// Where a trial step lands: the point, its rows, and what it takes to get there.
+struct TrialPoint<'a> {
+    x: &'a [f64],
+    x_trial: &'a mut Vec<f64>,
+    rows: &'a mut Vec<Rows>,
+    elimination: &'a Elimination,
+    scales: &'a [f64],
+}
+
+/// The merit at a trial point against the model's prediction.
+struct Outcome {
+    evaluation: Evaluation,
+    merit: f64,
+    predicted: f64,
+    ok: bool,
+    rows_ms: f64,
+}
+
+impl Outcome {
+    fn record(&self, epsilon: f64, clipped: bool, halved: bool) -> Trial {
+        Trial {
+            epsilon,
+            merit: self.merit,
+            predicted_decrease: self.predicted,
+            clipped,
+            halved,
+            accepted: self.ok,
+        }
+    }
+}
+
+impl TrialPoint<'_> {
+    /// Rows and merit at x + `sys.y`; accepted when the decrease is a sufficient fraction of
+    /// the predicted one.
+    fn evaluate(
+        &mut self,
+        sys: &System,
+        terms: &[Term],
+        design: &DesignRef,
+        layout: &Layout,
+        start: &Evaluation,
+        settings: &SolverSettings,
+    ) -> Outcome {
+        let predicted = start.merit - sys.model_merit();
+        self.x_trial.clear();
+        self.x_trial.extend_from_slice(self.x);
+        self.elimination
+            .add_scaled(&sys.y, self.scales, self.x_trial);
+        let t = Instant::now();
+        let vars = Vars {
+            x: self.x_trial,
+            layout,
+        };
+        compute_rows(self.rows, terms, design, &vars);
+        let rows_ms = ms(t);
+        let evaluation = evaluate(self.rows, terms);
+        let merit = if evaluation.merit.is_finite() {
+            evaluation.merit
+        } else {
+            f64::INFINITY
+        };
+        let decrease = start.merit - merit;
+        // A step the model calls useless (at a minimum, up to round-off) is fine if it
+        // does not make things worse.
+        let ok = if !settings.step_control {
+            merit.is_finite()
+        } else if predicted > 1e-14 * start.merit.max(f64::MIN_POSITIVE) {
+            decrease >= SUFFICIENT_DECREASE * predicted
+        } else {
+            merit <= start.merit
+        };
+        Outcome {
+            evaluation,
+            merit,
+            predicted,
+            ok,
+            rows_ms,
+        }
+    }
+}
+
 /// Sizes of a new symbolic analysis.
 struct Analysis {
     normal: usize,
@@ -787,6 +872,8 @@ impl System {
         &mut self,
         n: usize,
         settings: &SolverSettings,
+        layout: &Layout,
+        elimination: &Elimination,
     ) -> Result<Option<Analysis>, SolveError> {
         if self.normal.as_ref().is_some_and(|p| p.n == n)
             && self.pattern_scratch == self.row_pattern
@@ -796,8 +883,14 @@ impl System {
         let t = Instant::now();
         std::mem::swap(&mut self.row_pattern, &mut self.pattern_scratch);
         let normal = NormalPattern::new(n, &self.row_pattern);
-        let factor = Factor::analyse(&normal, settings.ordering, settings.parallel_factorization)
-            .map_err(SolveError::Internal)?;
+        let local = element_local(&self.row_pattern, layout, elimination);
+        let factor = Factor::analyse_with_locals(
+            &normal,
+            settings.ordering,
+            settings.parallel_factorization,
+            Some(&local),
+        )
+        .map_err(SolveError::Internal)?;
         self.matrix = vec![0.0; normal.nnz()];
         let analysis = Analysis {
             normal: normal.nnz(),
@@ -890,6 +983,39 @@ impl System {
             .collect();
         blocks.iter().sum()
     }
+}
+
+/// Per compact unknown: whether it belongs to a block of single-element auxiliaries, one that
+/// no row touches at two of its elements (a vertex's shape operator, a face's normal).
+/// Nested dissection eliminates these first (see `ordering::local_first`). Positions are
+/// never local.
+fn element_local(rows: &RowPattern, layout: &Layout, elimination: &Elimination) -> Vec<bool> {
+    let blocks = layout.blocks();
+    let mut block_of = vec![0u32; layout.len()];
+    for (b, block) in blocks.iter().enumerate() {
+        block_of[block.range()].fill(b as u32);
+    }
+    let element = |k: u32| {
+        let c = elimination.full(k as usize);
+        let b = block_of[c] as usize;
+        (b, (c - blocks[b].offset) / blocks[b].dim)
+    };
+    let mut coupled = vec![false; blocks.len()];
+    coupled[0] = true; // positions
+    let mut seen: Vec<(usize, usize)> = Vec::new();
+    for r in 0..rows.n_rows() {
+        seen.clear();
+        for &k in &rows.cols[rows.row(r)] {
+            let (b, e) = element(k);
+            match seen.iter().find(|s| s.0 == b) {
+                Some(&(_, first)) => coupled[b] |= first != e,
+                None => seen.push((b, e)),
+            }
+        }
+    }
+    (0..elimination.len() as u32)
+        .map(|k| !coupled[element(k).0])
+        .collect()
 }
 
 /// How [`System::solve`] solved.

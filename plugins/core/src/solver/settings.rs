@@ -22,10 +22,11 @@ pub struct SolverSettings {
     pub tolerance: f64,
     pub step_tolerance: f64,
     pub ordering: Ordering,
-    /// Let faer factorize on all rayon threads. Off by default: on the 2-core machines this
-    /// project is measured on, the parallel factorization of the 100×100 dome with
-    /// equilibrium took 1.3–1.8× as long as the sequential one (the second core spins), and a
-    /// sequential solver leaves a core to the playground's rendering.
+    /// Factorize on all rayon threads: the elimination tree's independent subtrees side by
+    /// side, then the top separators with parallel kernels (`supernodal.rs`). On 2 cores the
+    /// 100×100 dome with equilibrium factorizes in 225–295 ms against 325–340 ms on one, the
+    /// alignment at 2,029 vertices in ~60 against ~71 ms. (faer's own parallel factorization
+    /// was slower than its sequential one here.) The factor is the same bit for bit either way.
     pub parallel_factorization: bool,
     /// Keep every vertex where it is and solve only the other unknowns (force-finding on a
     /// given geometry: the equilibrium check of someone else's design).
@@ -39,6 +40,10 @@ pub struct SolverSettings {
     /// whose trials all fail leaves the design where it was and the next step goes on from
     /// the raised ε.
     pub max_trials: usize,
+    /// Before ε grows after a rejected trial, try half the step on the same factorization
+    /// (see `projection.rs`). Off by default: it changes the path of every plugin's solve, and
+    /// the bundled Michell trusses and the L-shaped gridshell then miss their checks.
+    pub backtrack: bool,
     /// Regularizing energies (fairness) keep their weight while the RMS of the constraint
     /// rows is above this (dimensionless: 0.01 is 1 % of an edge length or of the mean load)
     /// and fade in proportion below it …
@@ -59,10 +64,11 @@ impl Default for SolverSettings {
             tolerance: 1e-6,
             step_tolerance: 1e-5,
             ordering: Ordering::Auto,
-            parallel_factorization: false,
+            parallel_factorization: true,
             freeze_positions: false,
             step_control: true,
             max_trials: 8,
+            backtrack: false,
             trust_radius: 1.0,
             energy_fade_residual: 0.01,
             energy_floor: 0.03,
@@ -110,6 +116,8 @@ pub struct Trial {
     pub predicted_decrease: f64,
     /// The step was shortened to the trust radius.
     pub clipped: bool,
+    /// Half the solved step, tried after the full one was rejected (no new factorization).
+    pub halved: bool,
     pub accepted: bool,
 }
 

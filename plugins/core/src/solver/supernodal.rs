@@ -1,0 +1,435 @@
+//! The numeric supernodal Cholesky factorization LLᵀ = A over faer's symbolic analysis, with
+//! the elimination tree's independent subtrees factorized in parallel.
+//!
+//! faer's own numeric factorization (left-looking, like this one) walks the supernodes one
+//! after the other and parallelizes only inside the dense kernels, which are small below the
+//! top separators: on the 2-core alignment bench the second core sat idle through most of it.
+//! Here the tree is cut into disjoint subtrees of similar work, factorized side by side
+//! (sequential kernels), and the supernodes above the cut follow with parallel kernels. The
+//! values are laid out exactly as faer's, so its triangular solves read the result.
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::{
+    LltRegularization, cholesky_in_place, cholesky_in_place_scratch,
+};
+use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
+use faer::{Accum, MatMut, MatRef, Par};
+use rayon::prelude::*;
+use std::sync::Mutex;
+
+/// Below this many multiply-adds a descendant's update is a plain loop (faer's matmul costs
+/// more to set up than it saves on the many tiny blocks low in the tree).
+const SMALL_UPDATE: usize = 4096;
+
+/// Fewest columns per range when a supernode's updates are split over threads, and most
+/// ranges.
+const MIN_CHUNK_COLS: usize = 16;
+const CHUNKS: usize = 8;
+
+/// The order of work: disjoint subtrees, then the supernodes above them.
+pub(crate) struct Schedule {
+    /// Per supernode s, the supernodes d < s whose pattern has a row in s's columns.
+    updates_ptr: Vec<usize>,
+    updates: Vec<u32>,
+    /// Disjoint subtrees (supernodes ascending), largest work first.
+    subtrees: Vec<Vec<u32>>,
+    /// Supernodes above the subtrees, ascending.
+    top: Vec<u32>,
+    /// Largest number of columns of a supernode and of rows of an update block.
+    max_cols: usize,
+    max_update: usize,
+}
+
+/// Buffers of one factorization, one set per thread, kept between factorizations.
+pub(crate) struct Workspace {
+    pool: Vec<Mutex<Scratch>>,
+}
+
+/// Per-thread buffers: row positions inside the current supernode, an update block.
+struct Scratch {
+    local_row: Vec<usize>,
+    rows: Vec<usize>,
+    block: Vec<f64>,
+    mem: MemBuffer,
+}
+
+/// The factor's values, shared by the tasks. Each supernode's slice is written by the one
+/// task that owns it and read by its ancestors only after that task has finished.
+struct SharedValues {
+    ptr: *mut f64,
+    len: usize,
+}
+// SAFETY: access follows the ownership rule above; see `supernode_mut` and `supernode`.
+unsafe impl Sync for SharedValues {}
+
+impl SharedValues {
+    /// SAFETY: the range belongs to a supernode that no other thread reads or writes now.
+    #[allow(clippy::mut_from_ref)] // the ownership rule above stands in for the borrow
+    unsafe fn slice_mut(&self, range: std::ops::Range<usize>) -> &mut [f64] {
+        assert!(range.start <= range.end && range.end <= self.len);
+        unsafe { std::slice::from_raw_parts_mut(self.ptr.add(range.start), range.len()) }
+    }
+    /// SAFETY: the range belongs to a finished supernode (no thread writes it any more).
+    unsafe fn slice(&self, range: std::ops::Range<usize>) -> &[f64] {
+        assert!(range.start <= range.end && range.end <= self.len);
+        unsafe { std::slice::from_raw_parts(self.ptr.add(range.start), range.len()) }
+    }
+}
+
+fn work(sym: &SymbolicSupernodalCholesky<usize>, s: usize) -> f64 {
+    let c = (sym.supernode_end()[s] - sym.supernode_begin()[s]) as f64;
+    let r = sym.supernode(s).pattern().len() as f64;
+    c * (c + 1.0) * (2.0 * c + 1.0) / 6.0 + r * c * (c + 1.0) + r * r * c
+}
+
+/// Bounds of the column ranges of a supernode whose updates are computed separately: about
+/// equal work (column j updates s_nrows − j rows), at least [`MIN_CHUNK_COLS`] columns each,
+/// at most [`CHUNKS`].
+fn column_ranges(s_nrows: usize, s_ncols: usize) -> Vec<usize> {
+    let chunks = CHUNKS.min(s_ncols / MIN_CHUNK_COLS).max(1);
+    let total = (s_nrows * s_ncols) as f64 - (s_ncols * s_ncols) as f64 / 2.0;
+    let mut bounds = vec![0];
+    let mut acc = 0.0;
+    for j in 0..s_ncols {
+        acc += (s_nrows - j) as f64;
+        if acc >= total * bounds.len() as f64 / chunks as f64 && j + 1 < s_ncols {
+            bounds.push(j + 1);
+        }
+    }
+    bounds.push(s_ncols);
+    bounds.dedup();
+    bounds
+}
+
+impl Schedule {
+    /// Cuts the tree into at least 4 subtrees per thread, none above 1/(4·threads) of the
+    /// work, where the tree allows.
+    pub fn new(sym: &SymbolicSupernodalCholesky<usize>, threads: usize) -> Self {
+        let ns = sym.n_supernodes();
+        let n = sym.nrows();
+        let mut supernode_of = vec![0u32; n];
+        for s in 0..ns {
+            supernode_of[sym.supernode_begin()[s]..sym.supernode_end()[s]].fill(s as u32);
+        }
+        // Descendant lists (row-major structure of the supernodal factor) and the tree.
+        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); ns];
+        let mut parent = vec![u32::MAX; ns];
+        let mut max_update = 0;
+        for (d, parent) in parent.iter_mut().enumerate() {
+            let pattern = sym.supernode(d).pattern();
+            if let Some(&first) = pattern.first() {
+                *parent = supernode_of[first];
+            }
+            let mut last = u32::MAX;
+            for &row in pattern {
+                let s = supernode_of[row];
+                if s != last {
+                    lists[s as usize].push(d as u32);
+                    last = s;
+                }
+            }
+            max_update = max_update.max(pattern.len());
+        }
+        let mut updates_ptr = vec![0];
+        let mut updates = Vec::new();
+        for l in &lists {
+            updates.extend_from_slice(l);
+            updates_ptr.push(updates.len());
+        }
+        let mut children: Vec<Vec<u32>> = vec![Vec::new(); ns];
+        let mut subtree_work: Vec<f64> = (0..ns).map(|s| work(sym, s)).collect();
+        for s in 0..ns {
+            if parent[s] != u32::MAX {
+                children[parent[s] as usize].push(s as u32);
+                subtree_work[parent[s] as usize] += subtree_work[s]; // parents come later
+            }
+        }
+        let total: f64 = (0..ns)
+            .filter(|&s| parent[s] == u32::MAX)
+            .map(|s| subtree_work[s])
+            .sum();
+        let threads = threads.max(1);
+        let limit = total / (4 * threads) as f64;
+        let mut roots: Vec<u32> = (0..ns as u32)
+            .filter(|&s| parent[s as usize] == u32::MAX)
+            .collect();
+        let mut top = Vec::new();
+        if threads > 1 {
+            // Split the largest subtree until all are small enough and there are enough.
+            while let Some((k, &largest)) = roots
+                .iter()
+                .enumerate()
+                .max_by(|a, b| subtree_work[*a.1 as usize].total_cmp(&subtree_work[*b.1 as usize]))
+            {
+                let enough = roots.len() >= 4 * threads;
+                if subtree_work[largest as usize] <= limit && enough {
+                    break;
+                }
+                if children[largest as usize].is_empty() {
+                    break;
+                }
+                roots.swap_remove(k);
+                top.push(largest);
+                roots.extend_from_slice(&children[largest as usize]);
+            }
+        }
+        top.sort_unstable();
+        roots.sort_unstable_by(|a, b| {
+            subtree_work[*b as usize].total_cmp(&subtree_work[*a as usize])
+        });
+        let subtrees = roots
+            .iter()
+            .map(|&r| {
+                let mut members = vec![r];
+                let mut k = 0;
+                while k < members.len() {
+                    members.extend_from_slice(&children[members[k] as usize]);
+                    k += 1;
+                }
+                members.sort_unstable();
+                members
+            })
+            .collect();
+        let max_cols = (0..ns)
+            .map(|s| sym.supernode_end()[s] - sym.supernode_begin()[s])
+            .max()
+            .unwrap_or(0);
+        Self {
+            updates_ptr,
+            updates,
+            subtrees,
+            top,
+            max_cols,
+            max_update,
+        }
+    }
+
+    /// Whether the tree was cut (some supernodes wait for parallel subtrees).
+    #[cfg(test)]
+    pub fn split(&self) -> bool {
+        !self.top.is_empty() && self.subtrees.len() > 1
+    }
+
+    /// Buffers for `threads` threads (1: sequential) on an n × n matrix: one set more than
+    /// threads in parallel, for the caller, which holds its own while the threads update.
+    pub fn workspace(&self, n: usize, threads: usize) -> Result<Workspace, String> {
+        let sets = if threads > 1 { threads + 1 } else { 1 };
+        let pool = (0..sets)
+            .map(|_| self.scratch(n).map(Mutex::new))
+            .collect::<Result<_, _>>()?;
+        Ok(Workspace { pool })
+    }
+
+    fn scratch(&self, n: usize) -> Result<Scratch, String> {
+        let req =
+            cholesky_in_place_scratch::<f64>(self.max_cols, Par::rayon(0), Default::default());
+        Ok(Scratch {
+            local_row: vec![usize::MAX; n],
+            rows: Vec::with_capacity(self.max_update + self.max_cols),
+            block: Vec::new(),
+            mem: MemBuffer::try_new(req).map_err(|_| "out of memory for Cholesky scratch")?,
+        })
+    }
+
+    /// Factorizes the matrix whose lower triangle (CSC, sorted rows, in the factor's order)
+    /// is `a` = (col_ptr, row_idx, values), into faer's supernodal layout `l`. `Err` names a
+    /// supernode whose pivot is not positive.
+    pub fn factorize(
+        &self,
+        sym: &SymbolicSupernodalCholesky<usize>,
+        a: (&[usize], &[usize], &[f64]),
+        l: &mut [f64],
+        workspace: &Workspace,
+    ) -> Result<(), String> {
+        assert_eq!(l.len(), sym.len_val());
+        let pool = &workspace.pool;
+        let shared = SharedValues {
+            ptr: l.as_mut_ptr(),
+            len: l.len(),
+        };
+        let scratch = || {
+            let k = rayon::current_thread_index().unwrap_or(0) % pool.len();
+            pool[k].lock().expect("scratch lock")
+        };
+        let run = |members: &[u32]| -> Result<(), String> {
+            let mut scratch = scratch();
+            for &s in members {
+                self.supernode(sym, s as usize, a, &shared, pool, &mut scratch)?;
+            }
+            Ok(())
+        };
+        if pool.len() > 1 {
+            self.subtrees.par_iter().try_for_each(|m| run(m))?;
+        } else {
+            self.subtrees.iter().try_for_each(|m| run(m))?;
+        }
+        run(&self.top)
+    }
+
+    /// Assembles, updates and factorizes supernode `s` (its descendants are done). With
+    /// several scratch sets (a supernode above the subtrees), the updates run in parallel
+    /// over ranges of its columns and the dense kernels on all threads.
+    fn supernode(
+        &self,
+        sym: &SymbolicSupernodalCholesky<usize>,
+        s: usize,
+        (a_ptr, a_rows, a_vals): (&[usize], &[usize], &[f64]),
+        shared: &SharedValues,
+        pool: &[Mutex<Scratch>],
+        scratch: &mut Scratch,
+    ) -> Result<(), String> {
+        let vptr = sym.col_ptr_for_val();
+        let (s_start, s_end) = (sym.supernode_begin()[s], sym.supernode_end()[s]);
+        let s_pattern = sym.supernode(s).pattern();
+        let s_ncols = s_end - s_start;
+        let s_nrows = s_ncols + s_pattern.len();
+        for (k, &row) in s_pattern.iter().enumerate() {
+            scratch.local_row[row] = s_ncols + k;
+        }
+        // SAFETY: s is owned by this task; nothing else touches it until it returns.
+        let ls = unsafe { shared.slice_mut(vptr[s]..vptr[s + 1]) };
+        ls.fill(0.0);
+        for j in s_start..s_end {
+            let col = (j - s_start) * s_nrows;
+            for k in a_ptr[j]..a_ptr[j + 1] {
+                let i = a_rows[k];
+                if i < j {
+                    continue;
+                }
+                let r = if i < s_end {
+                    i - s_start
+                } else {
+                    scratch.local_row[i]
+                };
+                ls[col + r] += a_vals[k];
+            }
+        }
+        // The column ranges depend on s alone, so the arithmetic (and the factor, bit for
+        // bit) is the same whatever the number of threads.
+        let bounds = column_ranges(s_nrows, s_ncols);
+        let mut parts = Vec::with_capacity(bounds.len());
+        let mut rest = &mut *ls;
+        for w in bounds.windows(2) {
+            let (head, tail) = rest.split_at_mut((w[1] - w[0]) * s_nrows);
+            parts.push((w[0]..w[1], head));
+            rest = tail;
+        }
+        let parallel = pool.len() > 1 && self.top.binary_search(&(s as u32)).is_ok();
+        if parallel && parts.len() > 1 {
+            parts.into_par_iter().for_each(|(cols, part)| {
+                // The caller holds its own set: take whichever is free (there is one more
+                // set than threads).
+                let mut guard = pool
+                    .iter()
+                    .find_map(|m| m.try_lock().ok())
+                    .expect("a free scratch set");
+                let local = &mut *guard;
+                for (k, &row) in s_pattern.iter().enumerate() {
+                    local.local_row[row] = s_ncols + k;
+                }
+                self.update(sym, s, cols, part, shared, local);
+                for &row in s_pattern {
+                    local.local_row[row] = usize::MAX;
+                }
+            });
+        } else {
+            for (cols, part) in parts {
+                self.update(sym, s, cols, part, shared, scratch);
+            }
+        }
+        for &row in s_pattern {
+            scratch.local_row[row] = usize::MAX;
+        }
+        let par = if parallel { Par::rayon(0) } else { Par::Seq };
+        // SAFETY: as above; the update's borrows have ended.
+        let ls = unsafe { shared.slice_mut(vptr[s]..vptr[s + 1]) };
+        let lmat = MatMut::from_column_major_slice_mut(ls, s_nrows, s_ncols);
+        let (mut l_top, l_bot) = lmat.split_at_row_mut(s_ncols);
+        cholesky_in_place(
+            l_top.as_mut(),
+            LltRegularization::default(),
+            par,
+            MemStack::new(&mut scratch.mem),
+            Default::default(),
+        )
+        .map_err(|_| format!("pivot of supernode {s} not positive"))?;
+        faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+            l_top.as_ref(),
+            l_bot.transpose_mut(),
+            par,
+        );
+        Ok(())
+    }
+
+    /// Subtracts from columns `cols` of supernode s (`ls`, those columns only) the updates of
+    /// its descendants. `scratch.local_row` holds s's row positions.
+    fn update(
+        &self,
+        sym: &SymbolicSupernodalCholesky<usize>,
+        s: usize,
+        cols: std::ops::Range<usize>,
+        ls: &mut [f64],
+        shared: &SharedValues,
+        scratch: &mut Scratch,
+    ) {
+        let vptr = sym.col_ptr_for_val();
+        let (s_start, s_end) = (sym.supernode_begin()[s], sym.supernode_end()[s]);
+        let s_nrows = s_end - s_start + sym.supernode(s).pattern().len();
+        let (c_start, c_end) = (s_start + cols.start, s_start + cols.end);
+        for &d in &self.updates[self.updates_ptr[s]..self.updates_ptr[s + 1]] {
+            let d = d as usize;
+            let d_pattern = sym.supernode(d).pattern();
+            let first = d_pattern.partition_point(|&r| r < c_start);
+            let mid = d_pattern[first..].partition_point(|&r| r < c_end);
+            if mid == 0 {
+                continue;
+            }
+            let d_ncols = sym.supernode_end()[d] - sym.supernode_begin()[d];
+            let d_nrows = d_ncols + d_pattern.len();
+            let m = d_pattern.len() - first;
+            // SAFETY: d is a descendant of s, finished before s started.
+            let ld = unsafe { shared.slice(vptr[d]..vptr[d + 1]) };
+            scratch.rows.clear();
+            scratch.rows.extend(d_pattern[first..].iter().map(|&r| {
+                if r < s_end {
+                    r - s_start
+                } else {
+                    scratch.local_row[r]
+                }
+            }));
+            // block = L_d[rows from c_start] · L_d[rows in cols]ᵀ, m × mid, column-major.
+            scratch.block.clear();
+            scratch.block.resize(m * mid, 0.0);
+            let top = d_ncols + first;
+            if m * mid * d_ncols <= SMALL_UPDATE {
+                for k in 0..d_ncols {
+                    let col = &ld[k * d_nrows + top..k * d_nrows + top + m];
+                    for jj in 0..mid {
+                        let ljk = col[jj];
+                        let out = &mut scratch.block[jj * m..(jj + 1) * m];
+                        for ii in jj..m {
+                            out[ii] += col[ii] * ljk;
+                        }
+                    }
+                }
+            } else {
+                let ld = MatRef::from_column_major_slice(ld, d_nrows, d_ncols);
+                faer::linalg::matmul::matmul(
+                    MatMut::from_column_major_slice_mut(&mut scratch.block, m, mid),
+                    Accum::Replace,
+                    ld.subrows(top, m),
+                    ld.subrows(top, mid).transpose(),
+                    1.0,
+                    Par::Seq,
+                );
+            }
+            for jj in 0..mid {
+                let col = (scratch.rows[jj] - cols.start) * s_nrows;
+                let block = &scratch.block[jj * m..(jj + 1) * m];
+                for ii in jj..m {
+                    ls[col + scratch.rows[ii]] -= block[ii];
+                }
+            }
+        }
+    }
+}
