@@ -354,21 +354,32 @@ mod tests {
         (p, vals, b)
     }
 
+    /// Factorizes, solves N y = b and returns y with the largest entry of |N y − b|.
+    fn solve_and_residual(
+        f: &mut Factor,
+        p: &NormalPattern,
+        vals: &[f64],
+        b: &[f64],
+    ) -> (Vec<f64>, f64) {
+        f.factorize(p, vals).unwrap();
+        let mut y = b.to_vec();
+        f.solve_in_place(&mut y);
+        let mut ny = vec![0.0; y.len()];
+        p.mul(vals, &y, &mut ny);
+        let err = ny
+            .iter()
+            .zip(b)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        (y, err)
+    }
+
     #[test]
     fn cholesky_solves_the_chain_with_every_ordering() {
         for ordering in [Ordering::Auto, Ordering::Amd, Ordering::NestedDissection] {
             let (p, vals, b) = chain(200);
             let mut f = Factor::analyse(&p, ordering, true).unwrap();
-            f.factorize(&p, &vals).unwrap();
-            let mut y = b.clone();
-            f.solve_in_place(&mut y);
-            let mut ny = vec![0.0; y.len()];
-            p.mul(&vals, &y, &mut ny);
-            let err = ny
-                .iter()
-                .zip(&b)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
+            let (y, err) = solve_and_residual(&mut f, &p, &vals, &b);
             assert!(err < 1e-9, "{ordering:?}: residual {err}");
             // All unknowns tied to y0 = 1 up to the tiny regularization.
             assert!((y[199] - 1.0).abs() < 1e-3, "{}", y[199]);
@@ -446,16 +457,7 @@ mod tests {
             if parallel && rayon::current_num_threads() > 1 {
                 assert!(schedule.split(), "the tree is cut into subtrees");
             }
-            f.factorize(&p, &vals).unwrap();
-            let mut y = b.clone();
-            f.solve_in_place(&mut y);
-            let mut ny = vec![0.0; y.len()];
-            p.mul(&vals, &y, &mut ny);
-            let err = ny
-                .iter()
-                .zip(&b)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
+            let (y, err) = solve_and_residual(&mut f, &p, &vals, &b);
             assert!(err < 1e-10, "parallel {parallel}: residual {err}");
             solutions.push(y);
         }
