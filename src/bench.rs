@@ -229,10 +229,10 @@ pub enum AlignPlan {
 pub fn run_align(
     plan: AlignPlan,
     iterations: usize,
-    settings: nervi_core::solver::SolverSettings,
+    ordering: Ordering,
+    backtrack: bool,
     mut line: impl FnMut(Value),
 ) -> Result<(), String> {
-    let ordering = settings.ordering;
     use nervi_core::mesh::primitives::{disk, quad_grid, triangulate_quads};
     let mut data = match plan {
         AlignPlan::Disk { rings } if rings >= 2 => disk(10.0, rings, 3 * rings),
@@ -250,7 +250,7 @@ pub fn run_align(
         crate::scene::parse_constraint_list("equilibrium,alignment,closeness,fairness", None)?;
     let mut scene = Scene::from_mesh("bench", data, constraints)?;
     scene.settings.ordering = ordering;
-    scene.settings.backtrack = settings.backtrack;
+    scene.settings.backtrack = backtrack;
     let mut app = crate::headless_app();
     let world = app.world_mut();
     let e = scene.spawn(world);
@@ -283,7 +283,7 @@ pub fn run_align(
     let mut summary = system_summary(vertices, ordering, s, &steps, steady);
     summary.extend(json_object(json!({
         "plan": format!("{plan:?}"),
-        "backtrack": settings.backtrack,
+        "backtrack": backtrack,
         "factorization_ms": factorization_ms,
         "alignment_mean_deg_after_step_1": first,
         "alignment_mean_deg": m.get("alignment_mean_deg"),

@@ -315,12 +315,8 @@ fn run(cli: Cli) -> Result<(), String> {
                 "square" => nervi::bench::AlignPlan::Square { cells },
                 other => return Err(format!("--plan {other}: expected disk or square")),
             };
-            let settings = nervi_core::solver::SolverSettings {
-                ordering: parse_ordering(&ordering)?,
-                backtrack,
-                ..Default::default()
-            };
-            nervi::bench::run_align(plan, iterations, settings, |v| println!("{v}"))
+            let ordering = parse_ordering(&ordering)?;
+            nervi::bench::run_align(plan, iterations, ordering, backtrack, |v| println!("{v}"))
         }
         Command::Bench {
             what:

@@ -2,7 +2,7 @@
 //! pattern is unchanged.
 
 use super::sparse::SymmetricPattern;
-use super::supernodal::{Schedule, Workspace};
+use super::supernodal::{self, Schedule, Workspace};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{
@@ -37,24 +37,59 @@ pub const AUTO_ND_FLOPS: f64 = 0.85;
 
 /// A numeric Cholesky factor LLᵀ = P N Pᵀ of the normal matrix.
 ///
-/// The ordering P is applied once, at the analysis: the factor keeps the permuted pattern and,
-/// per permuted slot, the slot of N it copies (faer would rebuild PNPᵀ at every factorization).
-/// The numeric factorization of a supernodal factor is [`super::supernodal`]'s, parallel over
-/// the elimination tree; a simplicial one (small systems) is faer's.
+/// A supernodal factor keeps the permuted pattern and, per permuted slot, the slot of N it
+/// copies (faer would rebuild PNPᵀ at every factorization), and is factorized by
+/// [`super::supernodal`], parallel over the elimination tree. A simplicial one (small
+/// systems) is faer's throughout. The solves are faer's.
 pub struct Factor {
     symbolic: SymbolicCholesky<usize>,
-    /// fwd[new] = old, inv[old] = new.
-    fwd: Vec<usize>,
-    inv: Vec<usize>,
-    permuted: SymmetricPattern,
-    /// Per slot of the permuted pattern, the slot of N it holds.
-    gather: Vec<usize>,
-    permuted_values: Vec<f64>,
+    n: usize,
+    /// Set for a supernodal factor: [`super::supernodal`] factorizes it.
+    permuted: Option<Permuted>,
     values: Vec<f64>,
-    schedule: Option<(Schedule, Workspace)>,
-    rhs: Vec<f64>,
     mem: MemBuffer,
     par: Par,
+}
+
+/// P N Pᵀ of a supernodal factor, in the order the factorization reads it.
+struct Permuted {
+    pattern: SymmetricPattern,
+    /// Per slot of `pattern`, the slot of N it holds.
+    gather: Vec<usize>,
+    values: Vec<f64>,
+    schedule: Schedule,
+    workspace: Workspace,
+}
+
+impl Permuted {
+    /// The lower triangle of P N Pᵀ (`inv[old] = new`) and where each slot comes from.
+    fn new(
+        pattern: &SymmetricPattern,
+        inv: &[usize],
+        schedule: Schedule,
+        workspace: Workspace,
+    ) -> Self {
+        let n = pattern.n;
+        let entries: Vec<(usize, usize)> = (0..n)
+            .flat_map(|j| {
+                pattern.row_idx[pattern.col_ptr[j]..pattern.col_ptr[j + 1]]
+                    .iter()
+                    .map(move |&i| (inv[i], inv[j]))
+            })
+            .collect();
+        let (permuted, slot) = SymmetricPattern::from_entries(n, &entries);
+        let mut gather = vec![usize::MAX; permuted.nnz()];
+        for (k, &s) in slot.iter().enumerate() {
+            gather[s] = k;
+        }
+        Self {
+            values: vec![0.0; permuted.nnz()],
+            pattern: permuted,
+            gather,
+            schedule,
+            workspace,
+        }
+    }
 }
 
 /// The matrix was not numerically positive definite.
@@ -101,63 +136,27 @@ impl Factor {
             };
         }
         let n = pattern.n;
-        let (fwd, inv) = match ordering {
-            Ordering::Amd | Ordering::Auto => super::ordering::amd(pattern)?,
+        let perm;
+        let ord = match ordering {
+            Ordering::Amd | Ordering::Auto => SymmetricOrdering::Amd,
             Ordering::NestedDissection => {
                 let none = vec![false; n];
-                super::ordering::local_first(pattern, local.unwrap_or(&none))?
+                perm = super::ordering::local_first(pattern, local.unwrap_or(&none))?;
+                SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(&perm.0, &perm.1, n))
             }
         };
-        let entries: Vec<(usize, usize)> = (0..n)
-            .flat_map(|j| {
-                let inv = &inv;
-                pattern.row_idx[pattern.col_ptr[j]..pattern.col_ptr[j + 1]]
-                    .iter()
-                    .map(move |&i| (inv[i], inv[j]))
-            })
-            .collect();
-        let (permuted, slot) = SymmetricPattern::from_entries(n, &entries);
-        let mut gather = vec![usize::MAX; permuted.nnz()];
-        for (k, &s) in slot.iter().enumerate() {
-            gather[s] = k;
-        }
         let par = par(parallel);
         // SAFETY-free: the pattern is built sorted, in bounds and without duplicates.
         let sym =
-            SymbolicSparseColMatRef::new_checked(n, n, &permuted.col_ptr, None, &permuted.row_idx);
-        // The identity as a custom order: faer's `Identity` reads its input as the upper
-        // triangle whatever the side, and this copy happens once per analysis.
-        let identity: Vec<usize> = (0..n).collect();
-        let symbolic = factorize_symbolic_cholesky(
-            sym,
-            Side::Lower,
-            SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(&identity, &identity, n)),
-            CholeskySymbolicParams::default(),
-        )
-        .map_err(|e| format!("symbolic Cholesky failed: {e:?}"))?;
-        if let SymbolicCholeskyRaw::Simplicial(_) = symbolic.raw() {
-            // Small systems: faer's own path (it permutes at each factorization, a negligible
-            // copy here), which keeps their results as they were before the parallel
-            // factorization, bit for bit.
-            let original = SymbolicSparseColMatRef::new_checked(
-                n,
-                n,
-                &pattern.col_ptr,
-                None,
-                &pattern.row_idx,
-            );
-            let perm = faer::perm::PermRef::new_checked(&fwd, &inv, n);
-            let symbolic = factorize_symbolic_cholesky(
-                original,
-                Side::Lower,
-                SymmetricOrdering::Custom(perm),
-                CholeskySymbolicParams::default(),
-            )
-            .map_err(|e| format!("symbolic Cholesky failed: {e:?}"))?;
-            return Self::assemble(symbolic, None, par, (fwd, inv), permuted, gather);
-        }
-        let schedule = match symbolic.raw() {
-            SymbolicCholeskyRaw::Supernodal(s) => {
+            SymbolicSparseColMatRef::new_checked(n, n, &pattern.col_ptr, None, &pattern.row_idx);
+        let symbolic =
+            factorize_symbolic_cholesky(sym, Side::Lower, ord, CholeskySymbolicParams::default())
+                .map_err(|e| format!("symbolic Cholesky failed: {e:?}"))?;
+        // Supernodal factors are factorized here, on the matrix permuted by a precomputed
+        // gather; simplicial ones (small systems) by faer, which permutes at each call (a
+        // negligible copy there, and their results stay as they were, bit for bit).
+        let permuted = match (symbolic.raw(), symbolic.perm()) {
+            (SymbolicCholeskyRaw::Supernodal(s), Some(perm)) => {
                 let threads = if parallel {
                     rayon::current_num_threads()
                 } else {
@@ -165,46 +164,20 @@ impl Factor {
                 };
                 let schedule = Schedule::new(s, threads);
                 let workspace = schedule.workspace(n, threads)?;
-                Some((schedule, workspace))
+                Some(Permuted::new(pattern, perm.arrays().1, schedule, workspace))
             }
-            SymbolicCholeskyRaw::Simplicial(_) => None,
+            _ => None,
         };
-        Self::assemble(symbolic, schedule, par, (fwd, inv), permuted, gather)
-    }
-
-    /// The factor of a finished analysis: supernodal with a schedule (the matrix permuted
-    /// here), else simplicial on the original numbering (faer permutes).
-    fn assemble(
-        symbolic: SymbolicCholesky<usize>,
-        schedule: Option<(Schedule, Workspace)>,
-        par: Par,
-        (fwd, inv): (Vec<usize>, Vec<usize>),
-        permuted: SymmetricPattern,
-        gather: Vec<usize>,
-    ) -> Result<Self, String> {
         let scratch = symbolic
             .factorize_numeric_llt_scratch::<f64>(par, Default::default())
             .or(symbolic.solve_in_place_scratch::<f64>(1, par));
         let mem = MemBuffer::try_new(scratch).map_err(|_| "out of memory for Cholesky scratch")?;
         let values = vec![0.0; symbolic.len_val()];
-        let n = inv.len();
         Ok(Self {
             symbolic,
-            fwd,
-            inv,
-            permuted_values: vec![
-                0.0;
-                if schedule.is_some() {
-                    permuted.nnz()
-                } else {
-                    0
-                }
-            ],
+            n,
             permuted,
-            gather,
             values,
-            schedule,
-            rhs: vec![0.0; n],
             mem,
             par,
         })
@@ -213,11 +186,6 @@ impl Factor {
     /// Non-zeros of the factor L.
     pub fn nnz(&self) -> usize {
         self.symbolic.len_val()
-    }
-
-    /// The ordering as fwd[new] = old.
-    pub fn order(&self) -> &[usize] {
-        &self.fwd
     }
 
     /// Multiply-adds of one numeric factorization: Σⱼ cⱼ² over the column counts cⱼ of L (a
@@ -229,13 +197,9 @@ impl Factor {
                 .windows(2)
                 .map(|w| ((w[1] - w[0]) as f64).powi(2))
                 .sum(),
-            SymbolicCholeskyRaw::Supernodal(s) => (0..s.n_supernodes())
-                .map(|k| {
-                    let c = (s.supernode_end()[k] - s.supernode_begin()[k]) as f64;
-                    let r = s.supernode(k).pattern().len() as f64;
-                    c * (c + 1.0) * (2.0 * c + 1.0) / 6.0 + r * c * (c + 1.0) + r * r * c
-                })
-                .sum(),
+            SymbolicCholeskyRaw::Supernodal(s) => {
+                (0..s.n_supernodes()).map(|k| supernodal::work(s, k)).sum()
+            }
         }
     }
 
@@ -246,12 +210,13 @@ impl Factor {
         matrix: &[f64],
     ) -> Result<(), NotPositiveDefinite> {
         assert_eq!(pattern.nnz(), matrix.len());
-        assert_eq!(pattern.n, self.permuted.n, "not the analysed pattern");
-        let Some((schedule, workspace)) = &self.schedule else {
-            let n = pattern.n;
+        assert_eq!(pattern.n, self.n, "not the analysed pattern");
+        let (Some(p), SymbolicCholeskyRaw::Supernodal(s)) =
+            (&mut self.permuted, self.symbolic.raw())
+        else {
             let sym = SymbolicSparseColMatRef::new_checked(
-                n,
-                n,
+                self.n,
+                self.n,
                 &pattern.col_ptr,
                 None,
                 &pattern.row_idx,
@@ -270,11 +235,8 @@ impl Factor {
                 .map(|_| ())
                 .map_err(|_| NotPositiveDefinite);
         };
-        let SymbolicCholeskyRaw::Supernodal(s) = self.symbolic.raw() else {
-            unreachable!("a schedule belongs to a supernodal factor")
-        };
-        let gather = &self.gather;
-        self.permuted_values
+        let gather = &p.gather;
+        p.values
             .par_chunks_mut(1 << 14)
             .enumerate()
             .for_each(|(c, out)| {
@@ -287,43 +249,27 @@ impl Factor {
                     };
                 }
             });
-        let p = &self.permuted;
-        schedule
-            .factorize(
-                s,
-                (&p.col_ptr, &p.row_idx, &self.permuted_values),
-                &mut self.values,
-                workspace,
-            )
+        let a = (
+            &p.pattern.col_ptr[..],
+            &p.pattern.row_idx[..],
+            &p.values[..],
+        );
+        p.schedule
+            .factorize(s, a, &mut self.values, &p.workspace)
             .map_err(|_| NotPositiveDefinite)
     }
 
     /// Overwrites `rhs` with N⁻¹ rhs.
     pub fn solve_in_place(&mut self, rhs: &mut [f64]) {
         let n = rhs.len();
-        assert_eq!(n, self.inv.len());
+        assert_eq!(n, self.n);
         let l = LltRef::new(&self.symbolic, &self.values);
-        if self.schedule.is_none() {
-            l.solve_in_place_with_conj(
-                Conj::No,
-                MatMut::from_column_major_slice_mut(rhs, n, 1),
-                self.par,
-                MemStack::new(&mut self.mem),
-            );
-            return;
-        }
-        for (i, &v) in rhs.iter().enumerate() {
-            self.rhs[self.inv[i]] = v;
-        }
         l.solve_in_place_with_conj(
             Conj::No,
-            MatMut::from_column_major_slice_mut(&mut self.rhs, n, 1),
+            MatMut::from_column_major_slice_mut(rhs, n, 1),
             self.par,
             MemStack::new(&mut self.mem),
         );
-        for (i, v) in rhs.iter_mut().enumerate() {
-            *v = self.rhs[self.inv[i]];
-        }
     }
 }
 
@@ -453,7 +399,7 @@ mod tests {
                 matches!(f.symbolic.raw(), SymbolicCholeskyRaw::Supernodal(_)),
                 "the test needs a supernodal factor"
             );
-            let (schedule, _) = f.schedule.as_ref().unwrap();
+            let schedule = &f.permuted.as_ref().unwrap().schedule;
             if parallel && rayon::current_num_threads() > 1 {
                 assert!(schedule.split(), "the tree is cut into subtrees");
             }

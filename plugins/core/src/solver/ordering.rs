@@ -1,5 +1,6 @@
 //! Nested-dissection ordering of the normal matrix's graph by METIS (`METIS_NodeND`), the
-//! alternative to faer's AMD.
+//! alternative to faer's AMD. Single-element auxiliaries (see `local_first`) are eliminated
+//! first and METIS orders what they leave.
 //!
 //! The unknowns of one mesh element (x, y, z of a vertex, a face normal) have identical
 //! neighbourhoods, so they are first merged into supervariables; METIS orders the quotient
@@ -162,38 +163,13 @@ fn with_inverse(fwd: Vec<usize>) -> (Vec<usize>, Vec<usize>) {
     (fwd, inv)
 }
 
-/// faer's approximate minimum degree order of the pattern, as (fwd, inv): the one its own
-/// symbolic analysis computes (the same call on other input, such as the pattern with or
-/// without its diagonal, can order ties differently).
-pub(crate) fn amd(p: &SymmetricPattern) -> Result<(Vec<usize>, Vec<usize>), String> {
-    use faer::sparse::linalg::cholesky::{
-        CholeskySymbolicParams, SymmetricOrdering, factorize_symbolic_cholesky,
-    };
-    let n = p.n;
-    if n == 0 {
-        return Ok((Vec::new(), Vec::new()));
-    }
-    let sym =
-        faer::sparse::SymbolicSparseColMatRef::new_checked(n, n, &p.col_ptr, None, &p.row_idx);
-    let symbolic = factorize_symbolic_cholesky(
-        sym,
-        faer::Side::Lower,
-        SymmetricOrdering::Amd,
-        CholeskySymbolicParams::default(),
-    )
-    .map_err(|e| format!("AMD ordering failed: {e:?}"))?;
-    let perm = symbolic.perm().ok_or("AMD gave no permutation")?;
-    let (fwd, inv) = perm.arrays();
-    Ok((fwd.to_vec(), inv.to_vec()))
-}
-
 /// Largest group of local unknowns whose elimination is done first: their global
 /// neighbours become one clique, so a larger group would make the reduced graph dense.
-pub(crate) const MAX_LOCAL_GROUP: usize = 64;
+const MAX_LOCAL_GROUP: usize = 64;
 
 /// Orders the `local` unknowns first, group by group (a group is a connected set of local
-/// unknowns), then the rest by AMD on the graph that eliminating the groups leaves: each
-/// group's global neighbours joined into a clique. Returns (fwd, inv).
+/// unknowns), then the rest by METIS nested dissection of the graph that eliminating the
+/// groups leaves: each group's global neighbours joined into a clique. Returns (fwd, inv).
 pub(crate) fn local_first(
     p: &SymmetricPattern,
     local: &[bool],

@@ -6,7 +6,7 @@
 //! (`held.rs`).
 
 use super::damping::{Damping, SUFFICIENT_DECREASE};
-use super::factor::Factor;
+use super::factor::{Factor, Ordering};
 use super::held::Elimination;
 use super::layout::{Layout, LayoutBuilder};
 use super::normal::{NormalPattern, RowPattern};
@@ -883,12 +883,14 @@ impl System {
         let t = Instant::now();
         std::mem::swap(&mut self.row_pattern, &mut self.pattern_scratch);
         let normal = NormalPattern::new(n, &self.row_pattern);
-        let local = element_local(&self.row_pattern, layout, elimination);
+        // Only nested dissection reads which unknowns are single-element auxiliaries.
+        let local = (settings.ordering != Ordering::Amd)
+            .then(|| element_local(&self.row_pattern, layout, elimination));
         let factor = Factor::analyse_with_locals(
             &normal,
             settings.ordering,
             settings.parallel_factorization,
-            Some(&local),
+            local.as_deref(),
         )
         .map_err(SolveError::Internal)?;
         self.matrix = vec![0.0; normal.nnz()];

@@ -59,7 +59,7 @@ struct SharedValues {
     ptr: *mut f64,
     len: usize,
 }
-// SAFETY: access follows the ownership rule above; see `supernode_mut` and `supernode`.
+// SAFETY: access follows the ownership rule above; see `slice_mut` and `slice`.
 unsafe impl Sync for SharedValues {}
 
 impl SharedValues {
@@ -76,7 +76,8 @@ impl SharedValues {
     }
 }
 
-fn work(sym: &SymbolicSupernodalCholesky<usize>, s: usize) -> f64 {
+/// Multiply-adds of supernode s: k columns over r rows below them, Σᵢ₌₁..ₖ (i + r)².
+pub(crate) fn work(sym: &SymbolicSupernodalCholesky<usize>, s: usize) -> f64 {
     let c = (sym.supernode_end()[s] - sym.supernode_begin()[s]) as f64;
     let r = sym.supernode(s).pattern().len() as f64;
     c * (c + 1.0) * (2.0 * c + 1.0) / 6.0 + r * c * (c + 1.0) + r * r * c
@@ -251,31 +252,32 @@ impl Schedule {
             let k = rayon::current_thread_index().unwrap_or(0) % pool.len();
             pool[k].lock().expect("scratch lock")
         };
-        let run = |members: &[u32]| -> Result<(), String> {
+        let run = |members: &[u32], parallel: bool| -> Result<(), String> {
             let mut scratch = scratch();
+            let pool = parallel.then_some(&pool[..]);
             for &s in members {
                 self.supernode(sym, s as usize, a, &shared, pool, &mut scratch)?;
             }
             Ok(())
         };
         if pool.len() > 1 {
-            self.subtrees.par_iter().try_for_each(|m| run(m))?;
+            self.subtrees.par_iter().try_for_each(|m| run(m, false))?;
         } else {
-            self.subtrees.iter().try_for_each(|m| run(m))?;
+            self.subtrees.iter().try_for_each(|m| run(m, false))?;
         }
-        run(&self.top)
+        run(&self.top, pool.len() > 1)
     }
 
-    /// Assembles, updates and factorizes supernode `s` (its descendants are done). With
-    /// several scratch sets (a supernode above the subtrees), the updates run in parallel
-    /// over ranges of its columns and the dense kernels on all threads.
+    /// Assembles, updates and factorizes supernode `s` (its descendants are done). Given the
+    /// scratch pool (a supernode above the subtrees, several threads), the updates run in
+    /// parallel over ranges of its columns and the dense kernels on all threads.
     fn supernode(
         &self,
         sym: &SymbolicSupernodalCholesky<usize>,
         s: usize,
         (a_ptr, a_rows, a_vals): (&[usize], &[usize], &[f64]),
         shared: &SharedValues,
-        pool: &[Mutex<Scratch>],
+        pool: Option<&[Mutex<Scratch>]>,
         scratch: &mut Scratch,
     ) -> Result<(), String> {
         let vptr = sym.col_ptr_for_val();
@@ -314,8 +316,8 @@ impl Schedule {
             parts.push((w[0]..w[1], head));
             rest = tail;
         }
-        let parallel = pool.len() > 1 && self.top.binary_search(&(s as u32)).is_ok();
-        if parallel && parts.len() > 1 {
+        let parallel = pool.is_some();
+        if let (Some(pool), true) = (pool, parts.len() > 1) {
             parts.into_par_iter().for_each(|(cols, part)| {
                 // The caller holds its own set: take whichever is free (there is one more
                 // set than threads).
