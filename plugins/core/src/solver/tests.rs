@@ -147,6 +147,51 @@ fn overshooting_gauss_newton_diverges_without_the_step_control_and_converges_wit
     assert!(merits[0].0 > 1.2 && merits[11].1 < 1e-18, "{merits:?}");
 }
 
+/// Backtracking: from x = 1.5 Newton's step on atan(x) = 0 lands at −1.69, where |atan| is
+/// larger (1.04 against 0.98), so the trial is rejected; half of it lands at −0.097, which
+/// the step takes on the same factorization. Without backtracking the same step needs a
+/// second factorization at a larger ε. (Trust radius off, so the long step is not shortened
+/// first.)
+#[test]
+fn backtracking_takes_half_a_rejected_step_without_a_new_factorization() {
+    let run = |backtrack: bool| {
+        let mut app = app();
+        let mut g = quad_grid(1, 1, 1.0, 1.0);
+        g.positions[0].x = 1.5;
+        let e = spawn_design(app.world_mut(), "t", g);
+        app.world_mut().entity_mut(e).insert((
+            Atan,
+            DesignSettings(SolverSettings {
+                backtrack,
+                trust_radius: 0.0,
+                ..Default::default()
+            }),
+        ));
+        step_design(app.world_mut(), e).unwrap();
+        let x = app.world().get::<Positions>(e).unwrap().0[0].x;
+        let s = app.world().get::<SolverStats>(e).unwrap();
+        let trials = s.history.back().unwrap().trials.clone();
+        (x, trials, s.factorizations)
+    };
+    let newton = 1.5 - 1.5f64.atan() * (1.0 + 1.5 * 1.5);
+    assert!(
+        newton.atan().abs() > 1.5f64.atan(),
+        "the full step must overshoot"
+    );
+    let (x, trials, factorizations) = run(true);
+    assert_eq!(factorizations, 1, "{trials:?}");
+    assert_eq!(trials.len(), 2, "{trials:?}");
+    assert!(!trials[0].accepted && !trials[0].halved, "{trials:?}");
+    assert!(trials[1].accepted && trials[1].halved, "{trials:?}");
+    // Half the (barely regularized) Newton step.
+    let half = 1.5 + 0.5 * (newton - 1.5);
+    assert!((x - half).abs() < 1e-4, "x = {x}, half step {half}");
+    let (x, trials, factorizations) = run(false);
+    assert!(factorizations >= 2, "{trials:?}");
+    assert!(trials.iter().all(|t| !t.halved), "{trials:?}");
+    assert!(x.atan().abs() < 1.5f64.atan(), "x = {x}");
+}
+
 #[test]
 fn one_linear_step_matches_the_regularized_least_squares_formula() {
     let mut app = app();
