@@ -28,9 +28,10 @@ const CHUNKS: usize = 8;
 
 /// The order of work: disjoint subtrees, then the supernodes above them.
 pub(crate) struct Schedule {
-    /// Per supernode s, the supernodes d < s whose pattern has a row in s's columns.
+    /// Per supernode s, the supernodes d < s whose pattern has a row in s's columns, each
+    /// with the position of the first such row in d's pattern and their number.
     updates_ptr: Vec<usize>,
-    updates: Vec<u32>,
+    updates: Vec<Update>,
     /// Disjoint subtrees (supernodes ascending), largest work first.
     subtrees: Vec<Vec<u32>>,
     /// Supernodes above the subtrees, ascending.
@@ -38,6 +39,15 @@ pub(crate) struct Schedule {
     /// Largest number of columns of a supernode and of rows of an update block.
     max_cols: usize,
     max_update: usize,
+}
+
+/// Descendant d updates s through the rows `first..first + count` of d's pattern (those in
+/// s's columns) and the rows below them.
+#[derive(Clone, Copy)]
+struct Update {
+    d: u32,
+    first: u32,
+    count: u32,
 }
 
 /// Buffers of one factorization, one set per thread, kept between factorizations.
@@ -113,7 +123,7 @@ impl Schedule {
             supernode_of[sym.supernode_begin()[s]..sym.supernode_end()[s]].fill(s as u32);
         }
         // Descendant lists (row-major structure of the supernodal factor) and the tree.
-        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); ns];
+        let mut lists: Vec<Vec<Update>> = vec![Vec::new(); ns];
         let mut parent = vec![u32::MAX; ns];
         let mut max_update = 0;
         for (d, parent) in parent.iter_mut().enumerate() {
@@ -122,12 +132,17 @@ impl Schedule {
                 *parent = supernode_of[first];
             }
             let mut last = u32::MAX;
-            for &row in pattern {
+            for (k, &row) in pattern.iter().enumerate() {
                 let s = supernode_of[row];
                 if s != last {
-                    lists[s as usize].push(d as u32);
+                    lists[s as usize].push(Update {
+                        d: d as u32,
+                        first: k as u32,
+                        count: 0,
+                    });
                     last = s;
                 }
+                lists[s as usize].last_mut().expect("just pushed").count += 1;
             }
             max_update = max_update.max(pattern.len());
         }
@@ -261,7 +276,13 @@ impl Schedule {
             Ok(())
         };
         if pool.len() > 1 {
-            self.subtrees.par_iter().try_for_each(|m| run(m, false))?;
+            // One task per subtree: rayon's default splitting left the largest subtrees (the
+            // list starts with them) in one thread's sequential chunk, and the other thread
+            // idle after the small ones (measured: 41.7 ms of subtree work against 0.4 ms).
+            self.subtrees
+                .par_iter()
+                .with_max_len(1)
+                .try_for_each(|m| run(m, false))?;
         } else {
             self.subtrees.iter().try_for_each(|m| run(m, false))?;
         }
@@ -374,15 +395,58 @@ impl Schedule {
         shared: &SharedValues,
         scratch: &mut Scratch,
     ) {
+        // The loops below are plain element-wise arithmetic (no fused multiply-add), so the
+        // AVX2 build computes the same bits with twice the vector width.
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            unsafe { self.update_avx2(sym, s, cols, ls, shared, scratch) };
+            return;
+        }
+        self.update_with(sym, s, cols, ls, shared, scratch);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn update_avx2(
+        &self,
+        sym: &SymbolicSupernodalCholesky<usize>,
+        s: usize,
+        cols: std::ops::Range<usize>,
+        ls: &mut [f64],
+        shared: &SharedValues,
+        scratch: &mut Scratch,
+    ) {
+        self.update_with(sym, s, cols, ls, shared, scratch);
+    }
+
+    #[inline(always)]
+    fn update_with(
+        &self,
+        sym: &SymbolicSupernodalCholesky<usize>,
+        s: usize,
+        cols: std::ops::Range<usize>,
+        ls: &mut [f64],
+        shared: &SharedValues,
+        scratch: &mut Scratch,
+    ) {
         let vptr = sym.col_ptr_for_val();
         let (s_start, s_end) = (sym.supernode_begin()[s], sym.supernode_end()[s]);
-        let s_nrows = s_end - s_start + sym.supernode(s).pattern().len();
+        let s_ncols = s_end - s_start;
+        let s_nrows = s_ncols + sym.supernode(s).pattern().len();
+        let whole = cols.start == 0 && cols.end == s_ncols;
         let (c_start, c_end) = (s_start + cols.start, s_start + cols.end);
-        for &d in &self.updates[self.updates_ptr[s]..self.updates_ptr[s + 1]] {
-            let d = d as usize;
+        for u in &self.updates[self.updates_ptr[s]..self.updates_ptr[s + 1]] {
+            let d = u.d as usize;
             let d_pattern = sym.supernode(d).pattern();
-            let first = d_pattern.partition_point(|&r| r < c_start);
-            let mid = d_pattern[first..].partition_point(|&r| r < c_end);
+            let (first, mid) = if whole {
+                (u.first as usize, u.count as usize)
+            } else {
+                let inside = &d_pattern[u.first as usize..(u.first + u.count) as usize];
+                let a = inside.partition_point(|&r| r < c_start);
+                let b = inside.partition_point(|&r| r < c_end);
+                (u.first as usize + a, b - a)
+            };
             if mid == 0 {
                 continue;
             }
@@ -409,8 +473,8 @@ impl Schedule {
                     for jj in 0..mid {
                         let ljk = col[jj];
                         let out = &mut scratch.block[jj * m..(jj + 1) * m];
-                        for ii in jj..m {
-                            out[ii] += col[ii] * ljk;
+                        for (o, &c) in out[jj..].iter_mut().zip(&col[jj..]) {
+                            *o += c * ljk;
                         }
                     }
                 }
