@@ -5,7 +5,8 @@
 //! after the other and parallelizes only inside the dense kernels, which are small below the
 //! top separators: on the 2-core alignment bench the second core sat idle through most of it.
 //! Here the tree is cut into disjoint subtrees of similar work, factorized side by side
-//! (sequential kernels), and the supernodes above the cut follow with parallel kernels. The
+//! (sequential kernels); each supernode above the cut starts as soon as its children are
+//! done, with parallel updates and kernels. The
 //! values are laid out exactly as faer's, so its triangular solves read the result.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -32,10 +33,12 @@ pub(crate) struct Schedule {
     /// with the position of the first such row in d's pattern and their number.
     updates_ptr: Vec<usize>,
     updates: Vec<Update>,
-    /// Disjoint subtrees (supernodes ascending), largest work first.
+    /// Disjoint subtrees (supernodes ascending).
     subtrees: Vec<Vec<u32>>,
-    /// Supernodes above the subtrees, ascending.
-    top: Vec<u32>,
+    /// Supernodes above the subtrees.
+    top: Vec<TopNode>,
+    /// The tree's roots, largest work first.
+    roots: Vec<Task>,
     /// Largest number of columns of a supernode and of rows of an update block.
     max_cols: usize,
     max_update: usize,
@@ -50,9 +53,28 @@ struct Update {
     count: u32,
 }
 
-/// Buffers of one factorization, one set per thread, kept between factorizations.
+/// A unit of work: a supernode above the cut (index into `top`), which waits for its
+/// children, or a whole subtree (index into `subtrees`), factorized by one thread.
+#[derive(Clone, Copy)]
+enum Task {
+    Top(u32),
+    Subtree(u32),
+}
+
+/// A supernode above the cut and its children, largest work first.
+struct TopNode {
+    s: u32,
+    children: Vec<Task>,
+}
+
+/// Buffers of the factorizations, kept between them: a free list, as a thread waiting inside
+/// a parallel update of a top supernode may take up another task meanwhile.
 pub(crate) struct Workspace {
-    pool: Vec<Mutex<Scratch>>,
+    free: Mutex<Vec<Scratch>>,
+    parallel: bool,
+    n: usize,
+    max_cols: usize,
+    max_update: usize,
 }
 
 /// Per-thread buffers: row positions inside the current supernode, an update block.
@@ -71,6 +93,67 @@ struct SharedValues {
 }
 // SAFETY: access follows the ownership rule above; see `slice_mut` and `slice`.
 unsafe impl Sync for SharedValues {}
+
+impl Workspace {
+    fn new_scratch(&self) -> Result<Scratch, String> {
+        let req =
+            cholesky_in_place_scratch::<f64>(self.max_cols, Par::rayon(0), Default::default());
+        Ok(Scratch {
+            local_row: vec![usize::MAX; self.n],
+            rows: Vec::with_capacity(self.max_update + self.max_cols),
+            block: Vec::new(),
+            mem: MemBuffer::try_new(req).map_err(|_| "out of memory for Cholesky scratch")?,
+        })
+    }
+
+    /// Runs `f` on a free set of buffers (returned clean: `local_row` all unset).
+    fn with<T>(&self, f: impl FnOnce(&mut Scratch) -> Result<T, String>) -> Result<T, String> {
+        let taken = self.free.lock().expect("scratch list").pop();
+        let mut scratch = match taken {
+            Some(s) => s,
+            None => self.new_scratch()?,
+        };
+        let out = f(&mut scratch);
+        self.free.lock().expect("scratch list").push(scratch);
+        out
+    }
+}
+
+/// One factorization's inputs, shared by its tasks.
+struct Run<'a> {
+    schedule: &'a Schedule,
+    sym: &'a SymbolicSupernodalCholesky<usize>,
+    a: (&'a [usize], &'a [usize], &'a [f64]),
+    shared: &'a SharedValues,
+    workspace: &'a Workspace,
+}
+
+impl Run<'_> {
+    /// A subtree, sequentially; or a top supernode once its children (in parallel) are done,
+    /// with parallel updates and kernels.
+    fn task(&self, task: Task) -> Result<(), String> {
+        let (sch, sym, ws) = (self.schedule, self.sym, self.workspace);
+        match task {
+            Task::Subtree(k) => ws.with(|scratch| {
+                for &s in &sch.subtrees[k as usize] {
+                    sch.supernode(sym, s as usize, self.a, self.shared, None, scratch)?;
+                }
+                Ok(())
+            }),
+            Task::Top(k) => {
+                let node = &sch.top[k as usize];
+                node.children
+                    .par_iter()
+                    .with_max_len(1)
+                    .try_for_each(|&c| self.task(c))?;
+                ws.with(|scratch| {
+                    let s = node.s as usize;
+                    sch.supernode(sym, s, self.a, self.shared, Some(ws), scratch)
+                })
+            }
+        }
+    }
+}
 
 impl SharedValues {
     /// SAFETY: the range belongs to a supernode that no other thread reads or writes now.
@@ -189,10 +272,34 @@ impl Schedule {
                 roots.extend_from_slice(&children[largest as usize]);
             }
         }
+        let by_work =
+            |a: &u32, b: &u32| subtree_work[*b as usize].total_cmp(&subtree_work[*a as usize]);
+        roots.sort_unstable_by(by_work);
         top.sort_unstable();
-        roots.sort_unstable_by(|a, b| {
-            subtree_work[*b as usize].total_cmp(&subtree_work[*a as usize])
-        });
+        let mut task_of = vec![None; ns];
+        for (k, &r) in roots.iter().enumerate() {
+            task_of[r as usize] = Some(Task::Subtree(k as u32));
+        }
+        for (k, &t) in top.iter().enumerate() {
+            task_of[t as usize] = Some(Task::Top(k as u32));
+        }
+        let tasks = |list: &[u32]| -> Vec<Task> {
+            let mut list = list.to_vec();
+            list.sort_unstable_by(by_work);
+            list.iter()
+                .map(|&c| task_of[c as usize].expect("a child of a top supernode is a task"))
+                .collect()
+        };
+        let forest: Vec<u32> = (0..ns as u32)
+            .filter(|&s| parent[s as usize] == u32::MAX)
+            .collect();
+        let top_nodes = top
+            .iter()
+            .map(|&t| TopNode {
+                s: t,
+                children: tasks(&children[t as usize]),
+            })
+            .collect();
         let subtrees = roots
             .iter()
             .map(|&r| {
@@ -214,7 +321,8 @@ impl Schedule {
             updates_ptr,
             updates,
             subtrees,
-            top,
+            top: top_nodes,
+            roots: tasks(&forest),
             max_cols,
             max_update,
         }
@@ -226,25 +334,22 @@ impl Schedule {
         !self.top.is_empty() && self.subtrees.len() > 1
     }
 
-    /// Buffers for `threads` threads (1: sequential) on an n × n matrix: one set more than
-    /// threads in parallel, for the caller, which holds its own while the threads update.
+    /// Buffers for `threads` threads (1: sequential) on an n × n matrix: one set per thread
+    /// and one for the caller to begin with; more are made if the tasks ever need them.
     pub fn workspace(&self, n: usize, threads: usize) -> Result<Workspace, String> {
+        let ws = Workspace {
+            free: Mutex::new(Vec::new()),
+            parallel: threads > 1,
+            n,
+            max_cols: self.max_cols,
+            max_update: self.max_update,
+        };
         let sets = if threads > 1 { threads + 1 } else { 1 };
-        let pool = (0..sets)
-            .map(|_| self.scratch(n).map(Mutex::new))
+        let sets = (0..sets)
+            .map(|_| ws.new_scratch())
             .collect::<Result<_, _>>()?;
-        Ok(Workspace { pool })
-    }
-
-    fn scratch(&self, n: usize) -> Result<Scratch, String> {
-        let req =
-            cholesky_in_place_scratch::<f64>(self.max_cols, Par::rayon(0), Default::default());
-        Ok(Scratch {
-            local_row: vec![usize::MAX; n],
-            rows: Vec::with_capacity(self.max_update + self.max_cols),
-            block: Vec::new(),
-            mem: MemBuffer::try_new(req).map_err(|_| "out of memory for Cholesky scratch")?,
-        })
+        *ws.free.lock().expect("scratch list") = sets;
+        Ok(ws)
     }
 
     /// Factorizes the matrix whose lower triangle (CSC, sorted rows, in the factor's order)
@@ -258,35 +363,24 @@ impl Schedule {
         workspace: &Workspace,
     ) -> Result<(), String> {
         assert_eq!(l.len(), sym.len_val());
-        let pool = &workspace.pool;
         let shared = SharedValues {
             ptr: l.as_mut_ptr(),
             len: l.len(),
         };
-        let scratch = || {
-            let k = rayon::current_thread_index().unwrap_or(0) % pool.len();
-            pool[k].lock().expect("scratch lock")
+        let run = Run {
+            schedule: self,
+            sym,
+            a,
+            shared: &shared,
+            workspace,
         };
-        let run = |members: &[u32], parallel: bool| -> Result<(), String> {
-            let mut scratch = scratch();
-            let pool = parallel.then_some(&pool[..]);
-            for &s in members {
-                self.supernode(sym, s as usize, a, &shared, pool, &mut scratch)?;
-            }
-            Ok(())
-        };
-        if pool.len() > 1 {
-            // One task per subtree: rayon's default splitting left the largest subtrees (the
-            // list starts with them) in one thread's sequential chunk, and the other thread
-            // idle after the small ones (measured: 41.7 ms of subtree work against 0.4 ms).
-            self.subtrees
-                .par_iter()
-                .with_max_len(1)
-                .try_for_each(|m| run(m, false))?;
-        } else {
-            self.subtrees.iter().try_for_each(|m| run(m, false))?;
+        if !workspace.parallel {
+            return self.roots.iter().try_for_each(|&t| run.task(t));
         }
-        run(&self.top, pool.len() > 1)
+        self.roots
+            .par_iter()
+            .with_max_len(1)
+            .try_for_each(|&t| run.task(t))
     }
 
     /// Assembles, updates and factorizes supernode `s` (its descendants are done). Given the
@@ -298,7 +392,7 @@ impl Schedule {
         s: usize,
         (a_ptr, a_rows, a_vals): (&[usize], &[usize], &[f64]),
         shared: &SharedValues,
-        pool: Option<&[Mutex<Scratch>]>,
+        pool: Option<&Workspace>,
         scratch: &mut Scratch,
     ) -> Result<(), String> {
         let vptr = sym.col_ptr_for_val();
@@ -339,22 +433,18 @@ impl Schedule {
         }
         let parallel = pool.is_some();
         if let (Some(pool), true) = (pool, parts.len() > 1) {
-            parts.into_par_iter().for_each(|(cols, part)| {
-                // The caller holds its own set: take whichever is free (there is one more
-                // set than threads).
-                let mut guard = pool
-                    .iter()
-                    .find_map(|m| m.try_lock().ok())
-                    .expect("a free scratch set");
-                let local = &mut *guard;
-                for (k, &row) in s_pattern.iter().enumerate() {
-                    local.local_row[row] = s_ncols + k;
-                }
-                self.update(sym, s, cols, part, shared, local);
-                for &row in s_pattern {
-                    local.local_row[row] = usize::MAX;
-                }
-            });
+            parts.into_par_iter().try_for_each(|(cols, part)| {
+                pool.with(|local| {
+                    for (k, &row) in s_pattern.iter().enumerate() {
+                        local.local_row[row] = s_ncols + k;
+                    }
+                    self.update(sym, s, cols, part, shared, local);
+                    for &row in s_pattern {
+                        local.local_row[row] = usize::MAX;
+                    }
+                    Ok(())
+                })
+            })?;
         } else {
             for (cols, part) in parts {
                 self.update(sym, s, cols, part, shared, scratch);
