@@ -16,6 +16,7 @@ use nervi_core::curvature::principal_from_operator;
 use nervi_core::mesh::{DVec3, PolyMesh};
 use nervi_core::schema::Supports;
 use nervi_equilibrium::stress_tensors;
+use rayon::prelude::*;
 
 /// Below this anisotropy a vertex's directions are not defined well enough to compare.
 pub const MIN_ANISOTROPY: f64 = 0.1;
@@ -119,34 +120,34 @@ pub fn measure(
 ) -> AlignmentReport {
     let ops = shape_operators_eq45(mesh, p);
     let stress = stress_tensors(mesh, p, w);
-    let mut vertices = Vec::new();
-    for v in 0..mesh.n_vertices() {
-        if !is_aligned_vertex(mesh, supports, v) {
-            continue;
-        }
-        let n = mesh.vertex_normal(p, v);
-        let Some((s1, stress_anisotropy)) = principal_stress(stress[v], n) else {
-            continue;
-        };
-        let c = principal_from_operator(&ops[v], n);
-        let k_scale = c.k1.abs() + c.k2.abs();
-        let curvature_anisotropy = if k_scale > 0.0 {
-            (c.k1 - c.k2).abs() / k_scale
-        } else {
-            0.0
-        };
-        // Both frames are orthonormal in the tangent plane: one angle, folded to [0°, 45°].
-        let s1 = (s1 - n * s1.dot(n)).normalize_or_zero();
-        let cos = s1.dot(c.d1).abs().max(s1.dot(c.d2).abs()).min(1.0);
-        vertices.push(VertexAlignment {
-            vertex: v,
-            angle_deg: cos.acos().to_degrees(),
-            stress_anisotropy,
-            curvature_anisotropy,
-            stress_direction: s1,
-            curvature_direction: c.d1,
-        });
-    }
+    // Per vertex in parallel (a step's metrics read every vertex's eigenvectors); the sums
+    // below stay sequential, so the figures do not depend on the threads.
+    let vertices: Vec<VertexAlignment> = (0..mesh.n_vertices())
+        .into_par_iter()
+        .filter(|&v| is_aligned_vertex(mesh, supports, v))
+        .filter_map(|v| {
+            let n = mesh.vertex_normal(p, v);
+            let (s1, stress_anisotropy) = principal_stress(stress[v], n)?;
+            let c = principal_from_operator(&ops[v], n);
+            let k_scale = c.k1.abs() + c.k2.abs();
+            let curvature_anisotropy = if k_scale > 0.0 {
+                (c.k1 - c.k2).abs() / k_scale
+            } else {
+                0.0
+            };
+            // Both frames are orthonormal in the tangent plane: one angle, folded to [0°, 45°].
+            let s1 = (s1 - n * s1.dot(n)).normalize_or_zero();
+            let cos = s1.dot(c.d1).abs().max(s1.dot(c.d2).abs()).min(1.0);
+            Some(VertexAlignment {
+                vertex: v,
+                angle_deg: cos.acos().to_degrees(),
+                stress_anisotropy,
+                curvature_anisotropy,
+                stress_direction: s1,
+                curvature_direction: c.d1,
+            })
+        })
+        .collect();
     let counted: Vec<&VertexAlignment> = vertices
         .iter()
         .filter(|a| {
