@@ -40,7 +40,8 @@ pub const AUTO_ND_FLOPS: f64 = 0.85;
 /// A supernodal factor keeps the permuted pattern and, per permuted slot, the slot of N it
 /// copies (faer would rebuild PNPᵀ at every factorization), and is factorized by
 /// [`super::supernodal`], parallel over the elimination tree. A simplicial one (small
-/// systems) is faer's throughout. The solves are faer's.
+/// systems) is faer's throughout, solves included; supernodal factors are solved on the
+/// factor's tree (`Schedule::solve`), with faer's results bit for bit.
 pub struct Factor {
     symbolic: SymbolicCholesky<usize>,
     n: usize,
@@ -59,6 +60,10 @@ struct Permuted {
     values: Vec<f64>,
     schedule: Schedule,
     workspace: Workspace,
+    /// The solve's right-hand side in the factor's order, and its products (see
+    /// [`Schedule::solve`]).
+    x: Vec<f64>,
+    products: Vec<f64>,
 }
 
 impl Permuted {
@@ -88,6 +93,8 @@ impl Permuted {
             gather,
             schedule,
             workspace,
+            x: vec![0.0; n],
+            products: Vec::new(),
         }
     }
 }
@@ -263,6 +270,22 @@ impl Factor {
     pub fn solve_in_place(&mut self, rhs: &mut [f64]) {
         let n = rhs.len();
         assert_eq!(n, self.n);
+        if let (Some(p), SymbolicCholeskyRaw::Supernodal(s), Some(perm)) = (
+            &mut self.permuted,
+            self.symbolic.raw(),
+            self.symbolic.perm(),
+        ) {
+            let (fwd, inv) = perm.arrays();
+            for (x, &from) in p.x.iter_mut().zip(fwd) {
+                *x = rhs[from];
+            }
+            p.schedule
+                .solve(s, &self.values, &mut p.x, &mut p.products, &p.workspace);
+            for (r, &to) in rhs.iter_mut().zip(inv) {
+                *r = p.x[to];
+            }
+            return;
+        }
         let l = LltRef::new(&self.symbolic, &self.values);
         l.solve_in_place_with_conj(
             Conj::No,
@@ -405,6 +428,15 @@ mod tests {
             }
             let (y, err) = solve_and_residual(&mut f, &p, &vals, &b);
             assert!(err < 1e-10, "parallel {parallel}: residual {err}");
+            // The tree-parallel solve gives faer's own supernodal solve, bit for bit.
+            let mut by_faer = b.clone();
+            LltRef::new(&f.symbolic, &f.values).solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(&mut by_faer, p.n, 1),
+                f.par,
+                MemStack::new(&mut f.mem),
+            );
+            assert_eq!(y, by_faer, "parallel {parallel}");
             solutions.push(y);
         }
         assert_eq!(solutions[0], solutions[1]);

@@ -6,15 +6,20 @@
 //! top separators: on the 2-core alignment bench the second core sat idle through most of it.
 //! Here the tree is cut into disjoint subtrees of similar work, factorized side by side
 //! (sequential kernels); each supernode above the cut starts as soon as its children are
-//! done, with parallel updates and kernels. The
-//! values are laid out exactly as faer's, so its triangular solves read the result.
+//! done, with parallel updates and kernels. The values are laid out exactly as faer's. The
+//! triangular solves walk the same tree (see [`Schedule::solve`]) and give faer's own solve,
+//! bit for bit.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::{
     LltRegularization, cholesky_in_place, cholesky_in_place_scratch,
 };
+use faer::linalg::matmul::matmul_with_conj;
+use faer::linalg::triangular_solve::{
+    solve_lower_triangular_in_place_with_conj, solve_upper_triangular_in_place_with_conj,
+};
 use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
-use faer::{Accum, MatMut, MatRef, Par};
+use faer::{Accum, Conj, MatMut, MatRef, Par};
 use rayon::prelude::*;
 use std::sync::Mutex;
 
@@ -39,6 +44,8 @@ pub(crate) struct Schedule {
     top: Vec<TopNode>,
     /// The tree's roots, largest work first.
     roots: Vec<Task>,
+    /// Per supernode, where its product L_bot·x_top starts in the forward solve's buffer.
+    product_ptr: Vec<usize>,
     /// Largest number of columns of a supernode and of rows of an update block.
     max_cols: usize,
     max_update: usize,
@@ -119,37 +126,53 @@ impl Workspace {
     }
 }
 
-/// One factorization's inputs, shared by its tasks.
-struct Run<'a> {
-    schedule: &'a Schedule,
-    sym: &'a SymbolicSupernodalCholesky<usize>,
-    a: (&'a [usize], &'a [usize], &'a [f64]),
-    shared: &'a SharedValues,
-    workspace: &'a Workspace,
-}
+/// What is done at one supernode: given the scratch pool when the supernode is above the
+/// cut (its work may then run on all threads).
+type Visit<'a> = dyn Fn(usize, Option<&Workspace>, &mut Scratch) -> Result<(), String> + Sync + 'a;
 
-impl Run<'_> {
-    /// A subtree, sequentially; or a top supernode once its children (in parallel) are done,
-    /// with parallel updates and kernels.
-    fn task(&self, task: Task) -> Result<(), String> {
-        let (sch, sym, ws) = (self.schedule, self.sym, self.workspace);
+impl Schedule {
+    /// Visits every supernode: a subtree sequentially on one thread, the subtrees and the
+    /// children of a top supernode in parallel; `up`: children before parents (else parents
+    /// first).
+    fn walk(&self, ws: &Workspace, up: bool, visit: &Visit) -> Result<(), String> {
+        if !ws.parallel {
+            return self
+                .roots
+                .iter()
+                .try_for_each(|&t| self.task(t, ws, up, visit));
+        }
+        self.roots
+            .par_iter()
+            .with_max_len(1)
+            .try_for_each(|&t| self.task(t, ws, up, visit))
+    }
+
+    fn task(&self, task: Task, ws: &Workspace, up: bool, visit: &Visit) -> Result<(), String> {
         match task {
             Task::Subtree(k) => ws.with(|scratch| {
-                for &s in &sch.subtrees[k as usize] {
-                    sch.supernode(sym, s as usize, self.a, self.shared, None, scratch)?;
+                let members = &self.subtrees[k as usize];
+                if up {
+                    members
+                        .iter()
+                        .try_for_each(|&s| visit(s as usize, None, scratch))
+                } else {
+                    members
+                        .iter()
+                        .rev()
+                        .try_for_each(|&s| visit(s as usize, None, scratch))
                 }
-                Ok(())
             }),
             Task::Top(k) => {
-                let node = &sch.top[k as usize];
+                let node = &self.top[k as usize];
+                let this = || ws.with(|scratch| visit(node.s as usize, Some(ws), scratch));
+                if !up {
+                    this()?;
+                }
                 node.children
                     .par_iter()
                     .with_max_len(1)
-                    .try_for_each(|&c| self.task(c))?;
-                ws.with(|scratch| {
-                    let s = node.s as usize;
-                    sch.supernode(sym, s, self.a, self.shared, Some(ws), scratch)
-                })
+                    .try_for_each(|&c| self.task(c, ws, up, visit))?;
+                if up { this() } else { Ok(()) }
             }
         }
     }
@@ -323,6 +346,12 @@ impl Schedule {
             subtrees,
             top: top_nodes,
             roots: tasks(&forest),
+            product_ptr: std::iter::once(0)
+                .chain((0..ns).scan(0, |acc, s| {
+                    *acc += sym.supernode(s).pattern().len();
+                    Some(*acc)
+                }))
+                .collect(),
             max_cols,
             max_update,
         }
@@ -367,20 +396,117 @@ impl Schedule {
             ptr: l.as_mut_ptr(),
             len: l.len(),
         };
-        let run = Run {
-            schedule: self,
-            sym,
-            a,
-            shared: &shared,
-            workspace,
+        self.walk(workspace, true, &|s, pool, scratch| {
+            self.supernode(sym, s, a, &shared, pool, scratch)
+        })
+    }
+
+    /// Solves L Lᵀ x = b in place, `x` in the factor's order, for the factor `l` of
+    /// [`Schedule::factorize`]. The kernel calls, and the order in which each entry receives
+    /// its terms, are those of faer's supernodal solve (the same bits), but the tree's
+    /// subtrees run in parallel: forward, a supernode first subtracts its descendants'
+    /// products (in ascending order, as faer's loop applies them) and leaves its own in
+    /// `products`; backward, parents go first.
+    pub fn solve(
+        &self,
+        sym: &SymbolicSupernodalCholesky<usize>,
+        l: &[f64],
+        x: &mut [f64],
+        products: &mut Vec<f64>,
+        workspace: &Workspace,
+    ) {
+        assert_eq!(l.len(), sym.len_val());
+        assert_eq!(x.len(), sym.nrows());
+        products.resize(self.product_ptr[sym.n_supernodes()], 0.0);
+        let vptr = sym.col_ptr_for_val();
+        let shared_x = SharedValues {
+            ptr: x.as_mut_ptr(),
+            len: x.len(),
         };
-        if !workspace.parallel {
-            return self.roots.iter().try_for_each(|&t| run.task(t));
-        }
-        self.roots
-            .par_iter()
-            .with_max_len(1)
-            .try_for_each(|&t| run.task(t))
+        let shared_p = SharedValues {
+            ptr: products.as_mut_ptr(),
+            len: products.len(),
+        };
+        let blocks = |s: usize| {
+            let (start, end) = (sym.supernode_begin()[s], sym.supernode_end()[s]);
+            let pattern = sym.supernode(s).pattern();
+            let lmat = MatRef::from_column_major_slice(
+                &l[vptr[s]..vptr[s + 1]],
+                end - start + pattern.len(),
+                end - start,
+            );
+            let (top, bot) = lmat.split_at_row(end - start);
+            (start..end, pattern, top, bot)
+        };
+        let par = |pool: Option<&Workspace>| {
+            if pool.is_some() {
+                Par::rayon(0)
+            } else {
+                Par::Seq
+            }
+        };
+        let forward: &Visit = &|s, pool, _| {
+            let (cols, pattern, top, bot) = blocks(s);
+            // SAFETY: s's entries of x and of the products are s's alone; the descendants'
+            // products are finished.
+            let xs = unsafe { shared_x.slice_mut(cols.clone()) };
+            for u in &self.updates[self.updates_ptr[s]..self.updates_ptr[s + 1]] {
+                let d = u.d as usize;
+                let d_pattern = sym.supernode(d).pattern();
+                let pd = unsafe { shared_p.slice(self.product_ptr[d]..self.product_ptr[d + 1]) };
+                for idx in u.first as usize..(u.first + u.count) as usize {
+                    xs[d_pattern[idx] - cols.start] -= pd[idx];
+                }
+            }
+            let mut xs = MatMut::from_column_major_slice_mut(xs, cols.len(), 1);
+            solve_lower_triangular_in_place_with_conj(top, Conj::No, xs.as_mut(), par(pool));
+            let ps = unsafe { shared_p.slice_mut(self.product_ptr[s]..self.product_ptr[s + 1]) };
+            matmul_with_conj(
+                MatMut::from_column_major_slice_mut(ps, pattern.len(), 1),
+                Accum::Replace,
+                bot,
+                Conj::No,
+                xs.as_ref(),
+                Conj::No,
+                1.0,
+                par(pool),
+            );
+            Ok(())
+        };
+        let backward: &Visit = &|s, pool, scratch| {
+            let (cols, pattern, top, bot) = blocks(s);
+            // SAFETY: the rows of s's pattern belong to its ancestors, finished before it.
+            scratch.block.clear();
+            scratch.block.extend(
+                pattern
+                    .iter()
+                    .map(|&i| unsafe { shared_x.slice(i..i + 1)[0] }),
+            );
+            // SAFETY: s's entries of x are s's alone.
+            let xs = unsafe { shared_x.slice_mut(cols.clone()) };
+            let mut xs = MatMut::from_column_major_slice_mut(xs, cols.len(), 1);
+            matmul_with_conj(
+                xs.as_mut(),
+                Accum::Add,
+                bot.transpose(),
+                Conj::Yes,
+                MatRef::from_column_major_slice(&scratch.block, pattern.len(), 1),
+                Conj::No,
+                -1.0,
+                par(pool),
+            );
+            solve_upper_triangular_in_place_with_conj(
+                top.transpose(),
+                Conj::Yes,
+                xs.as_mut(),
+                par(pool),
+            );
+            Ok(())
+        };
+        let done = self
+            .walk(workspace, true, forward)
+            .and_then(|_| self.walk(workspace, false, backward));
+        done.expect("the solve's visits do not fail");
     }
 
     /// Assembles, updates and factorizes supernode `s` (its descendants are done). Given the
