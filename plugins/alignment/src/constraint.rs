@@ -31,8 +31,8 @@ use nervi_core::prelude::*;
 use nervi_core::solver::{Block, entries};
 use nervi_equilibrium::{Equilibrium, FORCE_DENSITIES};
 use nervi_geometry::shape_operator::{
-    self, SHAPE, SYM3, ShapeOperator, edge_frame, read_shape, shape_operators_eq45, sym_matrix,
-    tangent_eigen, unit_normal_jacobian,
+    self, SHAPE, SYM3, ShapeOperator, edge_frame, face_normal_jacobians, read_shape,
+    shape_operators_eq45, sym_matrix, tangent_eigen,
 };
 
 const EIGENVALUES: &str = "alignment_eigenvalues";
@@ -196,13 +196,7 @@ impl Constraint for Alignment {
         // Each triangle's oriented unit normal and its derivatives, once (every tangency row
         // of its three vertices reads them).
         let delta = shape_operator::normal_delta(design.length_scale);
-        let face_normals: Vec<_> = (0..mesh.n_faces())
-            .map(|f| {
-                let face = mesh.face(f);
-                let ids = [face[0], face[1], face[2]];
-                (ids, unit_normal_jacobian(ids.map(|u| x.position(u)), delta))
-            })
-            .collect();
+        let face_normals = face_normal_jacobians(mesh, x, delta);
         // Per aligned vertex.
         out.par_fill(mesh.n_vertices(), |v, out| {
             if !aligned[v] {

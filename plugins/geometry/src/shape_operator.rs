@@ -26,6 +26,7 @@ use nervi_core::curvature::symmetric_eigen3;
 use nervi_core::mesh::{DVec3, PolyMesh};
 use nervi_core::prelude::*;
 use nervi_core::solver::Block;
+use rayon::prelude::*;
 
 /// Block of the per-vertex operators Wᵢ (six components in [`SYM3`] order).
 pub const SHAPE: &str = "shape_operator";
@@ -210,6 +211,23 @@ pub fn unit_normal_jacobian(p: [DVec3; 3], delta: f64) -> (DVec3, [[DVec3; 3]; 3
     (u * s, d)
 }
 
+/// Per triangle: its vertices, and its unit normal with the derivatives of
+/// [`unit_normal_jacobian`].
+pub type FaceNormals = Vec<([usize; 3], (DVec3, [[DVec3; 3]; 3]))>;
+
+/// Every triangle's unit normal and derivatives, once per evaluation (in parallel): each
+/// enters the rows of its three vertices, twice each.
+pub fn face_normal_jacobians(mesh: &PolyMesh, x: &Vars, delta: f64) -> FaceNormals {
+    (0..mesh.n_faces())
+        .into_par_iter()
+        .map(|f| {
+            let face = mesh.face(f);
+            let ids = [face[0], face[1], face[2]];
+            (ids, unit_normal_jacobian(ids.map(|u| x.position(u)), delta))
+        })
+        .collect()
+}
+
 /// δ of [`unit_normal_jacobian`] for a design of length scale `length_scale`.
 pub fn normal_delta(length_scale: f64) -> f64 {
     NORMAL_REGULARIZATION * length_scale * length_scale
@@ -223,7 +241,7 @@ pub fn shape_operator_jacobian(
     mesh: &PolyMesh,
     x: &Vars,
     v: usize,
-    delta: f64,
+    normals: &FaceNormals,
 ) -> ([f64; 6], ShapeJacobian) {
     let mut w = [0.0; 6];
     let mut jac: ShapeJacobian = vec![(v, [[0.0; 6]; 3])];
@@ -238,10 +256,8 @@ pub fn shape_operator_jacobian(
         let (a, b, Some((l, r))) = edge_frame(mesh, e) else {
             continue;
         };
-        let fl: [usize; 3] = std::array::from_fn(|k| mesh.face(l)[k]);
-        let fr: [usize; 3] = std::array::from_fn(|k| mesh.face(r)[k]);
-        let (nl, dl) = unit_normal_jacobian(fl.map(|u| x.position(u)), delta);
-        let (nr, dr) = unit_normal_jacobian(fr.map(|u| x.position(u)), delta);
+        let (fl, (nl, dl)) = normals[l];
+        let (fr, (nr, dr)) = normals[r];
         let c = nl.cross(nr);
         let d = x.position(b) - x.position(a);
         for (k, &pair) in SYM3.iter().enumerate() {
@@ -331,12 +347,12 @@ impl Constraint for ShapeOperator {
         let interior = shape_vertices(mesh);
         let wb = x.block(SHAPE);
         let inv = 1.0 / wb.scale;
-        let delta = normal_delta(design.length_scale);
+        let normals = face_normal_jacobians(mesh, x, normal_delta(design.length_scale));
         out.par_fill(mesh.n_vertices(), |v, out| {
             if !interior[v] {
                 return;
             }
-            let (value, jac) = shape_operator_jacobian(mesh, x, v, delta);
+            let (value, jac) = shape_operator_jacobian(mesh, x, v, &normals);
             let w = read_shape(x, wb, v);
             let mut entries: Vec<(usize, f64)> = Vec::with_capacity(1 + 3 * jac.len());
             for k in 0..6 {
