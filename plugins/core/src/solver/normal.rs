@@ -10,6 +10,12 @@
 use super::sparse::SymmetricPattern;
 use rayon::prelude::*;
 
+/// Hᵀr is filled in parallel from this many Jacobian entries on (the 2k-vertex alignment
+/// bench has 683k) …
+const PARALLEL_RHS_ENTRIES: usize = 200_000;
+/// … in blocks of this many unknowns.
+const RHS_BLOCK: usize = 2048;
+
 /// Column pattern of every row of a step, concatenated over all terms.
 #[derive(Debug, Default, Clone, PartialEq)]
 pub(crate) struct RowPattern {
@@ -191,17 +197,28 @@ impl NormalPattern {
         }
     }
 
-    /// Fills `out` with Hᵀr. Sequential: one pass over the entries is cheaper than waking the
-    /// pool (measured 0.2 against 0.4 ms at 40×40).
+    /// Fills `out` with Hᵀr: in parallel blocks of [`RHS_BLOCK`] unknowns on large systems,
+    /// sequentially on small ones (one pass is cheaper than waking the pool there: 0.2 against
+    /// 0.4 ms at 40×40). Each entry is one sequential sum either way.
     pub fn fill_rhs(&self, w: &[f64], r: &[f64], out: &mut [f64]) {
-        out.iter_mut().enumerate().for_each(|(j, o)| {
+        let column = |j: usize| -> f64 {
             let range = self.col_entry_ptr[j] as usize..self.col_entry_ptr[j + 1] as usize;
-            let hr: f64 = self.col_entries[range]
+            self.col_entries[range]
                 .iter()
                 .map(|&a| w[a as usize] * r[self.entry_row[a as usize] as usize])
-                .sum();
-            *o = hr;
-        });
+                .sum()
+        };
+        if self.col_entries.len() < PARALLEL_RHS_ENTRIES {
+            out.iter_mut().enumerate().for_each(|(j, o)| *o = column(j));
+            return;
+        }
+        out.par_chunks_mut(RHS_BLOCK)
+            .enumerate()
+            .for_each(|(b, chunk)| {
+                for (k, o) in chunk.iter_mut().enumerate() {
+                    *o = column(b * RHS_BLOCK + k);
+                }
+            });
     }
 }
 
@@ -228,6 +245,45 @@ mod tests {
             row[i] += eps2;
         }
         m
+    }
+
+    #[test]
+    fn large_right_hand_side_in_parallel_blocks_matches_the_entry_sums() {
+        // 300k entries: above PARALLEL_RHS_ENTRIES, so filled block by block.
+        let (n, rows_n, per_row) = (5000u32, 75_000, 4);
+        let mut seed = 7u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            seed >> 33
+        };
+        let mut rows = RowPattern::default();
+        let (mut w, mut r) = (Vec::new(), Vec::new());
+        for _ in 0..rows_n {
+            for _ in 0..per_row {
+                rows.cols.push((next() % n as u64) as u32);
+                w.push((next() % 1000) as f64 / 500.0 - 1.0);
+            }
+            rows.ends.push(rows.cols.len() as u32);
+            r.push((next() % 1000) as f64 / 100.0 - 5.0);
+        }
+        assert!(rows.cols.len() >= PARALLEL_RHS_ENTRIES);
+        let p = NormalPattern::new(n as usize, &rows);
+        let mut b = vec![f64::NAN; n as usize];
+        p.fill_rhs(&w, &r, &mut b);
+        let mut expected = vec![0.0; n as usize];
+        for k in 0..rows.n_rows() {
+            for a in rows.row(k) {
+                expected[rows.cols[a] as usize] += w[a] * r[k];
+            }
+        }
+        for (j, (got, want)) in b.iter().zip(&expected).enumerate() {
+            assert!(
+                (got - want).abs() <= 1e-12 * (1.0 + want.abs()),
+                "{j}: {got} {want}"
+            );
+        }
     }
 
     #[test]
