@@ -25,11 +25,6 @@ pub(crate) struct RowPattern {
 }
 
 impl RowPattern {
-    pub fn clear(&mut self) {
-        self.cols.clear();
-        self.ends.clear();
-    }
-
     pub fn n_rows(&self) -> usize {
         self.ends.len()
     }

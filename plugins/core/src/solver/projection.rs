@@ -820,7 +820,9 @@ struct Analysis {
 
 impl System {
     /// Weighted, scaled entries `w`, right-hand sides `r` = −ωφ and the pattern of the rows
-    /// over the compact (not held) columns.
+    /// over the compact (not held) columns. Chunk by chunk in parallel: a first pass counts
+    /// each chunk's kept entries (and finds the first non-finite row), a second writes them at
+    /// their offsets.
     fn assemble(
         &mut self,
         rows: &[Rows],
@@ -828,42 +830,87 @@ impl System {
         elimination: &Elimination,
         scales: &[f64],
     ) -> Result<(), SolveError> {
-        self.pattern_scratch.clear();
-        self.w.clear();
-        self.r.clear();
-        for (rows, t) in rows.iter().zip(terms) {
-            let weight = t.weight;
-            let mut n = 0;
+        // (term, chunk, the chunk's first row within its term)
+        let mut jobs = Vec::new();
+        for (t, rows) in rows.iter().enumerate() {
+            let mut first = 0;
             for chunk in &rows.chunks[..rows.used] {
+                jobs.push((t, chunk, first));
+                first += chunk.phi.len();
+            }
+        }
+        let counts: Vec<(usize, Option<usize>)> = jobs
+            .par_iter()
+            .map(|&(_, chunk, first)| {
+                let (mut kept, mut bad) = (0, None);
                 let mut start = 0usize;
                 for (k, (&end, &phi)) in chunk.ends.iter().zip(&chunk.phi).enumerate() {
                     let end = end as usize;
                     let mut finite = phi.is_finite();
                     for a in start..end {
-                        let c = chunk.cols[a] as usize;
-                        let v = chunk.vals[a];
-                        finite &= v.is_finite();
-                        if let Some(k) = elimination.compact(c) {
-                            self.w.push(weight * v * scales[c]);
-                            self.pattern_scratch.cols.push(k);
-                        }
+                        finite &= chunk.vals[a].is_finite();
+                        kept += elimination.compact(chunk.cols[a] as usize).is_some() as usize;
                     }
-                    if !finite {
-                        return Err(SolveError::NonFiniteRow {
-                            term: t.term.name(),
-                            row: n + k,
-                        });
+                    if !finite && bad.is_none() {
+                        bad = Some(first + k);
                     }
-                    // Row of the increment: ∇φᵀd = −φ(xₖ).
-                    self.r.push(-weight * phi);
-                    self.pattern_scratch
-                        .ends
-                        .push(self.pattern_scratch.cols.len() as u32);
                     start = end;
                 }
-                n += chunk.phi.len();
-            }
+                (kept, bad)
+            })
+            .collect();
+        if let Some((j, row)) = counts
+            .iter()
+            .enumerate()
+            .find_map(|(j, &(_, bad))| bad.map(|row| (j, row)))
+        {
+            return Err(SolveError::NonFiniteRow {
+                term: terms[jobs[j].0].term.name(),
+                row,
+            });
         }
+        let entries: usize = counts.iter().map(|c| c.0).sum();
+        let n_rows: usize = jobs.iter().map(|j| j.1.phi.len()).sum();
+        let p = &mut self.pattern_scratch;
+        self.w.resize(entries, 0.0);
+        self.r.resize(n_rows, 0.0);
+        p.cols.resize(entries, 0);
+        p.ends.resize(n_rows, 0);
+        let mut parts = Vec::with_capacity(jobs.len());
+        let (mut w, mut cols) = (&mut self.w[..], &mut p.cols[..]);
+        let (mut r, mut ends) = (&mut self.r[..], &mut p.ends[..]);
+        let mut offset = 0;
+        for (job, &(kept, _)) in jobs.iter().zip(&counts) {
+            let m = job.1.phi.len();
+            let (w_head, w_tail) = std::mem::take(&mut w).split_at_mut(kept);
+            let (c_head, c_tail) = std::mem::take(&mut cols).split_at_mut(kept);
+            let (r_head, r_tail) = std::mem::take(&mut r).split_at_mut(m);
+            let (e_head, e_tail) = std::mem::take(&mut ends).split_at_mut(m);
+            parts.push((job, offset, w_head, c_head, r_head, e_head));
+            (w, cols, r, ends) = (w_tail, c_tail, r_tail, e_tail);
+            offset += kept;
+        }
+        parts
+            .into_par_iter()
+            .for_each(|(&(t, chunk, _), offset, w, cols, r, ends)| {
+                let weight = terms[t].weight;
+                let (mut e, mut start) = (0, 0usize);
+                for (k, (&end, &phi)) in chunk.ends.iter().zip(&chunk.phi).enumerate() {
+                    let end = end as usize;
+                    for a in start..end {
+                        let c = chunk.cols[a] as usize;
+                        if let Some(kc) = elimination.compact(c) {
+                            w[e] = weight * chunk.vals[a] * scales[c];
+                            cols[e] = kc;
+                            e += 1;
+                        }
+                    }
+                    // Row of the increment: ∇φᵀd = −φ(xₖ).
+                    r[k] = -weight * phi;
+                    ends[k] = (offset + e) as u32;
+                    start = end;
+                }
+            });
         Ok(())
     }
 
