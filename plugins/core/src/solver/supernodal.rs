@@ -74,6 +74,15 @@ struct TopNode {
     children: Vec<Task>,
 }
 
+/// Columns `cols` of supernode s, `ls`, to be updated by s's descendants.
+struct UpdateJob<'a> {
+    sym: &'a SymbolicSupernodalCholesky<usize>,
+    s: usize,
+    cols: std::ops::Range<usize>,
+    ls: &'a mut [f64],
+    shared: &'a SharedValues,
+}
+
 /// Buffers of the factorizations, kept between them: a free list, as a thread waiting inside
 /// a parallel update of a top supernode may take up another task meanwhile.
 pub(crate) struct Workspace {
@@ -550,21 +559,27 @@ impl Schedule {
         // The column ranges depend on s alone, so the arithmetic (and the factor, bit for
         // bit) is the same whatever the number of threads.
         let bounds = column_ranges(s_nrows, s_ncols);
-        let mut parts = Vec::with_capacity(bounds.len());
+        let mut jobs = Vec::with_capacity(bounds.len());
         let mut rest = &mut *ls;
         for w in bounds.windows(2) {
             let (head, tail) = rest.split_at_mut((w[1] - w[0]) * s_nrows);
-            parts.push((w[0]..w[1], head));
+            jobs.push(UpdateJob {
+                sym,
+                s,
+                cols: w[0]..w[1],
+                ls: head,
+                shared,
+            });
             rest = tail;
         }
         let parallel = pool.is_some();
-        if let (Some(pool), true) = (pool, parts.len() > 1) {
-            parts.into_par_iter().try_for_each(|(cols, part)| {
+        if let (Some(pool), true) = (pool, jobs.len() > 1) {
+            jobs.into_par_iter().try_for_each(|job| {
                 pool.with(|local| {
                     for (k, &row) in s_pattern.iter().enumerate() {
                         local.local_row[row] = s_ncols + k;
                     }
-                    self.update(sym, s, cols, part, shared, local);
+                    self.update(job, local);
                     for &row in s_pattern {
                         local.local_row[row] = usize::MAX;
                     }
@@ -572,8 +587,8 @@ impl Schedule {
                 })
             })?;
         } else {
-            for (cols, part) in parts {
-                self.update(sym, s, cols, part, shared, scratch);
+            for job in jobs {
+                self.update(job, scratch);
             }
         }
         for &row in s_pattern {
@@ -602,50 +617,33 @@ impl Schedule {
 
     /// Subtracts from columns `cols` of supernode s (`ls`, those columns only) the updates of
     /// its descendants. `scratch.local_row` holds s's row positions.
-    fn update(
-        &self,
-        sym: &SymbolicSupernodalCholesky<usize>,
-        s: usize,
-        cols: std::ops::Range<usize>,
-        ls: &mut [f64],
-        shared: &SharedValues,
-        scratch: &mut Scratch,
-    ) {
+    fn update(&self, job: UpdateJob, scratch: &mut Scratch) {
         // The loops below are plain element-wise arithmetic (no fused multiply-add), so the
         // AVX2 build computes the same bits with twice the vector width.
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2.
-            unsafe { self.update_avx2(sym, s, cols, ls, shared, scratch) };
+            unsafe { self.update_avx2(job, scratch) };
             return;
         }
-        self.update_with(sym, s, cols, ls, shared, scratch);
+        self.update_with(job, scratch);
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn update_avx2(
-        &self,
-        sym: &SymbolicSupernodalCholesky<usize>,
-        s: usize,
-        cols: std::ops::Range<usize>,
-        ls: &mut [f64],
-        shared: &SharedValues,
-        scratch: &mut Scratch,
-    ) {
-        self.update_with(sym, s, cols, ls, shared, scratch);
+    fn update_avx2(&self, job: UpdateJob, scratch: &mut Scratch) {
+        self.update_with(job, scratch);
     }
 
     #[inline(always)]
-    fn update_with(
-        &self,
-        sym: &SymbolicSupernodalCholesky<usize>,
-        s: usize,
-        cols: std::ops::Range<usize>,
-        ls: &mut [f64],
-        shared: &SharedValues,
-        scratch: &mut Scratch,
-    ) {
+    fn update_with(&self, job: UpdateJob, scratch: &mut Scratch) {
+        let UpdateJob {
+            sym,
+            s,
+            cols,
+            ls,
+            shared,
+        } = job;
         let vptr = sym.col_ptr_for_val();
         let (s_start, s_end) = (sym.supernode_begin()[s], sym.supernode_end()[s]);
         let s_ncols = s_end - s_start;
