@@ -101,8 +101,9 @@ struct Scratch {
     mem: MemBuffer,
 }
 
-/// The factor's values, shared by the tasks. Each supernode's slice is written by the one
-/// task that owns it and read by its ancestors only after that task has finished.
+/// Values shared by the tasks (the factor; the solve's x and products). Each supernode's
+/// slice is written by the one task that owns it and read by its ancestors only after that
+/// task has finished (backward solve: by its descendants, after it).
 struct SharedValues {
     ptr: *mut f64,
     len: usize,
@@ -198,6 +199,16 @@ impl SharedValues {
     unsafe fn slice(&self, range: std::ops::Range<usize>) -> &[f64] {
         assert!(range.start <= range.end && range.end <= self.len);
         unsafe { std::slice::from_raw_parts(self.ptr.add(range.start), range.len()) }
+    }
+}
+
+/// The dense kernels' parallelism at a supernode: all threads above the cut (given the
+/// scratch pool), one inside a subtree.
+fn kernel_par(pool: Option<&Workspace>) -> Par {
+    if pool.is_some() {
+        Par::rayon(0)
+    } else {
+        Par::Seq
     }
 }
 
@@ -447,13 +458,6 @@ impl Schedule {
             let (top, bot) = lmat.split_at_row(end - start);
             (start..end, pattern, top, bot)
         };
-        let par = |pool: Option<&Workspace>| {
-            if pool.is_some() {
-                Par::rayon(0)
-            } else {
-                Par::Seq
-            }
-        };
         let forward: &Visit = &|s, pool, _| {
             let (cols, pattern, top, bot) = blocks(s);
             // SAFETY: s's entries of x and of the products are s's alone; the descendants'
@@ -468,7 +472,7 @@ impl Schedule {
                 }
             }
             let mut xs = MatMut::from_column_major_slice_mut(xs, cols.len(), 1);
-            solve_lower_triangular_in_place_with_conj(top, Conj::No, xs.as_mut(), par(pool));
+            solve_lower_triangular_in_place_with_conj(top, Conj::No, xs.as_mut(), kernel_par(pool));
             let ps = unsafe { shared_p.slice_mut(self.product_ptr[s]..self.product_ptr[s + 1]) };
             matmul_with_conj(
                 MatMut::from_column_major_slice_mut(ps, pattern.len(), 1),
@@ -478,7 +482,7 @@ impl Schedule {
                 xs.as_ref(),
                 Conj::No,
                 1.0,
-                par(pool),
+                kernel_par(pool),
             );
             Ok(())
         };
@@ -502,13 +506,13 @@ impl Schedule {
                 MatRef::from_column_major_slice(&scratch.block, pattern.len(), 1),
                 Conj::No,
                 -1.0,
-                par(pool),
+                kernel_par(pool),
             );
             solve_upper_triangular_in_place_with_conj(
                 top.transpose(),
                 Conj::Yes,
                 xs.as_mut(),
-                par(pool),
+                kernel_par(pool),
             );
             Ok(())
         };
@@ -572,7 +576,7 @@ impl Schedule {
             });
             rest = tail;
         }
-        let parallel = pool.is_some();
+        let par = kernel_par(pool);
         if let (Some(pool), true) = (pool, jobs.len() > 1) {
             jobs.into_par_iter().try_for_each(|job| {
                 pool.with(|local| {
@@ -594,7 +598,6 @@ impl Schedule {
         for &row in s_pattern {
             scratch.local_row[row] = usize::MAX;
         }
-        let par = if parallel { Par::rayon(0) } else { Par::Seq };
         // SAFETY: as above; the update's borrows have ended.
         let ls = unsafe { shared.slice_mut(vptr[s]..vptr[s + 1]) };
         let lmat = MatMut::from_column_major_slice_mut(ls, s_nrows, s_ncols);
