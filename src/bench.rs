@@ -295,6 +295,24 @@ pub fn run_align(
     Ok(())
 }
 
+/// Over repeated runs' summaries: the minimum, median and maximum of their mean step and
+/// factorization times (a median over whole runs, as the machine's speed drifts between them).
+pub fn repeat_summary(summaries: &[Value]) -> Value {
+    let spread = |key: &str| {
+        let mut v: Vec<f64> = summaries.iter().filter_map(|s| s[key].as_f64()).collect();
+        v.sort_by(f64::total_cmp);
+        match (v.first(), v.last()) {
+            (Some(&min), Some(&max)) => json!({"min": min, "median": v[v.len() / 2], "max": max}),
+            _ => Value::Null,
+        }
+    };
+    json!({
+        "repeats": summaries.len(),
+        "mean_step_ms": spread("mean_step_ms"),
+        "factorization_ms": spread("factorization_ms"),
+    })
+}
+
 /// The floor of a step: one numeric factorization of the design's last normal matrix, timed
 /// alone (median of 5).
 fn factorization_ms(world: &mut bevy_ecs::world::World, e: bevy_ecs::entity::Entity) -> f64 {

@@ -161,6 +161,10 @@ enum Bench {
         /// Try half a rejected step before raising ε (`[solver] backtrack`).
         #[arg(long)]
         backtrack: bool,
+        /// Run the whole bench this many times (fresh solver each) and end with the
+        /// minimum, median and maximum of the runs' mean steps: this machine's speed drifts.
+        #[arg(long, default_value_t = 1)]
+        repeat: usize,
     },
     /// Total absolute curvature minimization of a bumpy saddle on N × N triangulated cells
     /// (N = 52: 2,809 vertices, the size of the thesis's table 6.1, 18 iterations).
@@ -308,6 +312,7 @@ fn run(cli: Cli) -> Result<(), String> {
                     iterations,
                     ordering,
                     backtrack,
+                    repeat,
                 },
         } => {
             let plan = match plan.as_str() {
@@ -316,7 +321,22 @@ fn run(cli: Cli) -> Result<(), String> {
                 other => return Err(format!("--plan {other}: expected disk or square")),
             };
             let ordering = parse_ordering(&ordering)?;
-            nervi::bench::run_align(plan, iterations, ordering, backtrack, |v| println!("{v}"))
+            if repeat == 0 {
+                return Err("--repeat must be at least 1".into());
+            }
+            let mut summaries = Vec::new();
+            for _ in 0..repeat {
+                nervi::bench::run_align(plan, iterations, ordering, backtrack, |v| {
+                    println!("{v}");
+                    if v["summary"] == true {
+                        summaries.push(v);
+                    }
+                })?;
+            }
+            if repeat > 1 {
+                println!("{}", nervi::bench::repeat_summary(&summaries));
+            }
+            Ok(())
         }
         Command::Bench {
             what:

@@ -229,6 +229,46 @@ fn bench_align_on_a_square_plan() {
     assert_one_line_error(&small, "error: --cells must be at least 2");
 }
 
+/// `--repeat N` runs the whole bench N times and ends with the spread of the runs' means.
+#[test]
+fn bench_align_repeats_and_summarizes_the_runs() {
+    let args = [
+        "bench",
+        "align",
+        "--plan",
+        "square",
+        "--cells",
+        "4",
+        "--iterations",
+        "2",
+    ];
+    let out = nervi(&[&args[..], &["--repeat", "3"]].concat());
+    let lines = json_lines(&out);
+    assert_eq!(
+        lines.len(),
+        3 * 3 + 1,
+        "three runs of two steps and a summary, then the spread"
+    );
+    let means: Vec<f64> = lines
+        .iter()
+        .filter(|l| l["summary"] == true)
+        .map(|l| l["mean_step_ms"].as_f64().unwrap())
+        .collect();
+    assert_eq!(means.len(), 3);
+    let mut sorted = means.clone();
+    sorted.sort_by(f64::total_cmp);
+    let spread = &lines[9]["mean_step_ms"];
+    assert_eq!(lines[9]["repeats"].as_u64(), Some(3));
+    assert_eq!(spread["min"].as_f64(), Some(sorted[0]), "{spread}");
+    assert_eq!(spread["median"].as_f64(), Some(sorted[1]), "{spread}");
+    assert_eq!(spread["max"].as_f64(), Some(sorted[2]), "{spread}");
+    assert!(lines[9]["factorization_ms"]["median"].as_f64().unwrap() > 0.0);
+    assert_one_line_error(
+        &nervi(&[&args[..], &["--repeat", "0"]].concat()),
+        "--repeat must be at least 1",
+    );
+}
+
 /// `[analysis] curvature_radius` keeps the design's shape operators (eq. 4.3) current: after a
 /// solve they are those of the final positions, not of the input.
 #[test]
