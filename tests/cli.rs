@@ -194,18 +194,21 @@ fn bench_prints_json_lines_with_timings() {
     assert!(lines[3]["numeric_factor_ms"].as_f64().unwrap() > 0.0);
 }
 
+/// Two alignment steps on a 4 × 4-cell square plan.
+const SMALL_ALIGN_BENCH: [&str; 8] = [
+    "bench",
+    "align",
+    "--plan",
+    "square",
+    "--cells",
+    "4",
+    "--iterations",
+    "2",
+];
+
 #[test]
 fn bench_align_on_a_square_plan() {
-    let out = nervi(&[
-        "bench",
-        "align",
-        "--plan",
-        "square",
-        "--cells",
-        "4",
-        "--iterations",
-        "2",
-    ]);
+    let out = nervi(&SMALL_ALIGN_BENCH);
     let lines = json_lines(&out);
     assert_eq!(lines.len(), 3);
     for l in &lines[..2] {
@@ -232,16 +235,7 @@ fn bench_align_on_a_square_plan() {
 /// `--repeat N` runs the whole bench N times and ends with the spread of the runs' means.
 #[test]
 fn bench_align_repeats_and_summarizes_the_runs() {
-    let args = [
-        "bench",
-        "align",
-        "--plan",
-        "square",
-        "--cells",
-        "4",
-        "--iterations",
-        "2",
-    ];
+    let args = SMALL_ALIGN_BENCH;
     let out = nervi(&[&args[..], &["--repeat", "3"]].concat());
     let lines = json_lines(&out);
     assert_eq!(
