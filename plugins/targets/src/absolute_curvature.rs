@@ -18,8 +18,8 @@ use nervi_core::mesh::DVec3;
 use nervi_core::prelude::*;
 use nervi_core::solver::{TopologyCache, parse_scene_table};
 use nervi_geometry::shape_operator::{
-    self, SHAPE, SYM3, ShapeOperator, normal_delta, read_shape, shape_vertices, sym_matrix,
-    tangent_eigen, total_absolute_curvature, unit_normal_jacobian,
+    self, SHAPE, SYM3, ShapeOperator, face_normal_jacobians, normal_delta, read_shape,
+    shape_vertices, sym_matrix, tangent_eigen, total_absolute_curvature, unit_normal_jacobian,
 };
 use serde::Deserialize;
 
@@ -342,16 +342,14 @@ impl Constraint for AbsoluteCurvature {
         if self.mesh_energy_share == 0.0 {
             return;
         }
-        let delta = normal_delta(design.length_scale);
+        let normals = face_normal_jacobians(mesh, x, normal_delta(design.length_scale));
         out.par_fill(mesh.n_edges(), |e, out| {
             let (Some(&c), [Some(l), Some(r)]) = (irls.edges.get(e), mesh.edge_faces(e)) else {
                 return;
             };
             // c·(n̂_l − n̂_r) in the positions of the two triangles.
-            let (fl, fr) = (mesh.face(l), mesh.face(r));
-            let ids = |f: &[usize]| [f[0], f[1], f[2]];
-            let (nl, dl) = unit_normal_jacobian(ids(fl).map(|v| x.position(v)), delta);
-            let (nr, dr) = unit_normal_jacobian(ids(fr).map(|v| x.position(v)), delta);
+            let (fl, (nl, dl)) = normals[l];
+            let (fr, (nr, dr)) = normals[r];
             let mut entries = [(0usize, 0.0); 18];
             for k in 0..3 {
                 for (side, (face, d, sign)) in [(fl, &dl, c), (fr, &dr, -c)].into_iter().enumerate()
