@@ -519,7 +519,8 @@ impl Schedule {
         let done = self
             .walk(workspace, true, forward)
             .and_then(|_| self.walk(workspace, false, backward));
-        done.expect("the solve's visits do not fail");
+        // The visits cannot fail; only a new scratch set can, out of memory (as any allocation).
+        done.expect("out of memory for the solve's scratch");
     }
 
     /// Assembles, updates and factorizes supernode `s` (its descendants are done). Given the
