@@ -104,22 +104,30 @@ fn app() -> App {
     app
 }
 
+/// A one-quad design whose first vertex starts at x = `x0`, with the atan(x) = 0 term.
+fn atan_design(x0: f64, settings: SolverSettings) -> (App, Entity) {
+    let mut app = app();
+    let mut g = quad_grid(1, 1, 1.0, 1.0);
+    g.positions[0].x = x0;
+    let e = spawn_design(app.world_mut(), "t", g);
+    app.world_mut()
+        .entity_mut(e)
+        .insert((Atan, DesignSettings(settings)));
+    (app, e)
+}
+
 /// The step control's reason to be: the plain Gauss–Newton step of eq. 4.6 diverges on
 /// atan(x) = 0 from x = 2; with the control the merit falls at every step and x → 0.
 #[test]
 fn overshooting_gauss_newton_diverges_without_the_step_control_and_converges_with_it() {
     let run = |step_control: bool| {
-        let mut app = app();
-        let mut g = quad_grid(1, 1, 1.0, 1.0);
-        g.positions[0].x = 2.0;
-        let e = spawn_design(app.world_mut(), "t", g);
-        app.world_mut().entity_mut(e).insert((
-            Atan,
-            DesignSettings(SolverSettings {
+        let (mut app, e) = atan_design(
+            2.0,
+            SolverSettings {
                 step_control,
                 ..Default::default()
-            }),
-        ));
+            },
+        );
         let mut xs = Vec::new();
         let mut merits = Vec::new();
         for _ in 0..12 {
@@ -155,18 +163,14 @@ fn overshooting_gauss_newton_diverges_without_the_step_control_and_converges_wit
 #[test]
 fn backtracking_takes_half_a_rejected_step_without_a_new_factorization() {
     let run = |backtrack: bool| {
-        let mut app = app();
-        let mut g = quad_grid(1, 1, 1.0, 1.0);
-        g.positions[0].x = 1.5;
-        let e = spawn_design(app.world_mut(), "t", g);
-        app.world_mut().entity_mut(e).insert((
-            Atan,
-            DesignSettings(SolverSettings {
+        let (mut app, e) = atan_design(
+            1.5,
+            SolverSettings {
                 backtrack,
                 trust_radius: 0.0,
                 ..Default::default()
-            }),
-        ));
+            },
+        );
         step_design(app.world_mut(), e).unwrap();
         let x = app.world().get::<Positions>(e).unwrap().0[0].x;
         let s = app.world().get::<SolverStats>(e).unwrap();
