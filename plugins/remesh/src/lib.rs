@@ -8,7 +8,8 @@
 //! 4. [`position`]: an Instant-Meshes-style position field with the orientation fixed to that
 //!    cross field;
 //! 5. [`extract`]: quads from the lattice (collapse, graph, face walk, cleanup), reprojected
-//!    onto the input; optional pure-quad split;
+//!    onto the input; optional pure-quad split; [`sag`]: the interior vertices lifted to
+//!    balance the chords' sag;
 //! 6. [`metrics`]: [`RemeshMetrics`] against the guide and the input.
 
 pub mod band;
@@ -24,6 +25,7 @@ pub mod pipeline;
 pub mod plugin;
 pub mod position;
 pub mod prepare;
+pub mod sag;
 pub mod surface;
 
 pub use band::BoundaryBand;

@@ -22,6 +22,7 @@ use crate::metrics::{
 };
 use crate::position::{LatticeFrames, Pin, solve_positions};
 use crate::prepare::{Working, working_mesh};
+use crate::sag::balance_sag;
 use crate::surface::Surface;
 use glam::DVec3;
 use nervi_core::mesh::{MeshData, PolyMesh, angle_between};
@@ -299,7 +300,8 @@ pub fn remesh_with_progress(
     }
     let data = MeshData::new(ex.positions.clone(), &ex.faces)?;
     let data = relax(data, &ex, &surface, s.relax, Some(&field_at), None);
-    let data = lift_worst_corners(data, &surface, h);
+    let mut data = lift_worst_corners(data, &surface, h);
+    balance_sag(&mut data, &tree, &ex.corner);
     let supports = carry_supports(&data, &ex, &w, &surface, supports);
     progress(RemeshStage::Metrics);
     let field_dirs: Vec<DVec3> = (0..wm.n_faces()).map(|f| field.direction(f)).collect();
