@@ -262,6 +262,18 @@ pub fn run_align(
         let mean = m.get("alignment_mean_deg").unwrap_or(f64::NAN);
         first.get_or_insert(mean);
         let t = r.timings;
+        // Each trial's merit over the step's start, and its ε: why a step took more than one
+        // factorization (null: clipped to the trust radius, no merit evaluated).
+        let record = world.get::<SolverStats>(e).and_then(|s| s.history.back());
+        let trial_ratios: Vec<Value> = record.map_or(Vec::new(), |h| {
+            h.trials
+                .iter()
+                .map(|t| {
+                    let ratio = t.merit / h.merit_before;
+                    json!([ratio.is_finite().then_some(ratio), t.epsilon])
+                })
+                .collect()
+        });
         line(json!({
             "step": k + 1,
             "step_ms": t.step_ms,
@@ -271,6 +283,7 @@ pub fn run_align(
             "solve_ms": t.solve_ms,
             "metrics_ms": t.metrics_ms,
             "trials": r.trials,
+            "trial_merit_ratios_and_epsilon": trial_ratios,
             "alignment_mean_deg": mean,
             "equilibrium_mean_pct": m.get("equilibrium_mean_pct"),
         }));
