@@ -96,6 +96,27 @@ fn mesh_of(ex: &Extracted, before: &str) -> Result<PolyMesh, RemeshError> {
         .map_err(|e| RemeshError::Extraction(format!("before {before}: {e}")))
 }
 
+/// A face whose centre lies farther than this many lattice spacings off the surface cuts
+/// across it: the lattice lost a row where the surface turns within about h (the aligned
+/// bulb's equator at 1.2 m: a strip of faces 3 m tall, 0.6 h inside). Good remeshes of the
+/// bundled meshes stay within 0.16 h everywhere; [`crate::pipeline::MAX_DEVIATION`] refuses
+/// 0.4 h.
+pub const OFF_SURFACE: f64 = 0.3;
+
+/// Removes the faces of `ex` that cut across the surface (centre more than [`OFF_SURFACE`]·h
+/// off it) and touch no boundary vertex, so that [`close_holes`] patches their hole with
+/// lattice vertices on the surface. Returns how many.
+pub fn drop_faces_off_the_surface(ex: &mut Extracted, surface: &Surface, h: f64) -> usize {
+    let before = ex.faces.len();
+    let (p, on_boundary) = (&ex.positions, &ex.on_boundary);
+    ex.faces.retain(|f| {
+        let centre = f.iter().map(|&v| p[v]).sum::<DVec3>() / f.len() as f64;
+        f.iter().any(|&v| on_boundary[v])
+            || surface.on_surface(centre).distance(centre) <= OFF_SURFACE * h
+    });
+    before - ex.faces.len()
+}
+
 /// Closes the holes of `ex` (e.g. left by the cleanup).
 pub fn close_holes(
     ex: &mut Extracted,
@@ -342,4 +363,60 @@ fn ear_quality(a: glam::DVec2, b: glam::DVec2, c: glam::DVec2) -> f64 {
 fn in_triangle(p: glam::DVec2, a: glam::DVec2, b: glam::DVec2, c: glam::DVec2) -> bool {
     let s = |u: glam::DVec2, v: glam::DVec2| (v - u).perp_dot(p - u);
     s(a, b) >= 0.0 && s(b, c) >= 0.0 && s(c, a) >= 0.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::closest::TriangleTree;
+    use crate::metrics::triangles;
+    use crate::prepare::working_mesh;
+    use nervi_core::mesh::primitives::quad_grid;
+
+    /// On the plane z = 0 (4 × 4 unit quads): an interior vertex lifted 2 h puts its four faces'
+    /// centres 0.5 h off, and they go, leaving a hole for `close_holes`; lifted 1 h (0.25 h
+    /// off) they stay; a face with a boundary vertex stays however far off.
+    #[test]
+    fn faces_cutting_across_the_surface_are_dropped_unless_they_touch_the_boundary() {
+        let plane = quad_grid(4, 4, 4.0, 4.0);
+        let w = working_mesh(&plane, 0.5).unwrap();
+        let tree = TriangleTree::from_soup(triangles(&w.data.mesh, &w.data.positions));
+        let corner = vec![false; w.data.positions.len()];
+        let surface = Surface::new(&w, &tree, &corner);
+        let extracted = |lift: &[(usize, f64)]| {
+            let mut positions = plane.positions.clone();
+            for &(v, dz) in lift {
+                positions[v].z += dz;
+            }
+            let n = positions.len();
+            Extracted {
+                positions,
+                normals: vec![DVec3::Z; n],
+                faces: (0..plane.mesh.n_faces())
+                    .map(|f| plane.mesh.face(f).to_vec())
+                    .collect(),
+                members: vec![Vec::new(); n],
+                on_boundary: (0..n).map(|v| plane.mesh.is_boundary_vertex(v)).collect(),
+                corner: vec![false; n],
+            }
+        };
+        let centre = plane
+            .positions
+            .iter()
+            .position(|p| p.length() < 1e-12)
+            .unwrap();
+        let edge = plane
+            .positions
+            .iter()
+            .position(|p| (*p - DVec3::new(2.0, 0.0, 0.0)).length() < 1e-12)
+            .unwrap();
+        let mut ex = extracted(&[(centre, 2.0)]);
+        assert_eq!(drop_faces_off_the_surface(&mut ex, &surface, 1.0), 4);
+        assert_eq!(ex.faces.len(), 12);
+        assert!(ex.faces.iter().all(|f| !f.contains(&centre)));
+        let mut ex = extracted(&[(centre, 1.0)]);
+        assert_eq!(drop_faces_off_the_surface(&mut ex, &surface, 1.0), 0);
+        let mut ex = extracted(&[(edge, 4.0)]);
+        assert_eq!(drop_faces_off_the_surface(&mut ex, &surface, 1.0), 0);
+    }
 }

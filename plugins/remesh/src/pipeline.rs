@@ -15,7 +15,7 @@ use crate::extract::{
 use crate::field::{
     CrossField, FaceGuide, FieldSettings, boundary_band, design_cross_field, vertex_directions,
 };
-use crate::fill::{check_no_holes, close_holes, fill_gaps};
+use crate::fill::{check_no_holes, close_holes, drop_faces_off_the_surface, fill_gaps};
 use crate::guide::{Guide, face_guide};
 use crate::metrics::{
     AlignmentReference, Deviation, RemeshMetrics, compute, hausdorff, is_folded, triangles,
@@ -288,6 +288,9 @@ pub fn remesh_with_progress(
     let settle_at = |x: DVec3| tree.closest(x).is_some_and(|c| settle_faces[c.triangle]);
     let settle_in = band.map(|_| &settle_at as &dyn Fn(DVec3) -> bool);
     let mut ex = clean_up(ex, &surface, h, max_degree, &field_at, s.relax, settle_in)?;
+    if drop_faces_off_the_surface(&mut ex, &surface, h) > 0 {
+        ex = compact(ex)?;
+    }
     let holes = close_holes(&mut ex, &surface, h, &field_at)?;
     if holes.faces > 0 {
         settle(&mut ex, &surface, s.relax);
