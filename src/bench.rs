@@ -225,15 +225,16 @@ pub enum AlignPlan {
 /// Stress–curvature alignment steps on an elliptic dome over an [`AlignPlan`], boundary
 /// fixed, default loads, equilibrium + alignment + closeness + fairness. One JSON line per
 /// step, then a summary with the mean step time after the first (which includes the symbolic
-/// analysis).
+/// analysis). `backtrack`: the setting (`None`: the alignment's default, on).
 pub fn run_align(
     plan: AlignPlan,
     iterations: usize,
     ordering: Ordering,
-    backtrack: bool,
+    backtrack: Option<bool>,
     mut line: impl FnMut(Value),
 ) -> Result<(), String> {
     use nervi_core::mesh::primitives::{disk, quad_grid, triangulate_quads};
+    use nervi_core::solver::Constraint;
     let mut data = match plan {
         AlignPlan::Disk { rings } if rings >= 2 => disk(10.0, rings, 3 * rings),
         AlignPlan::Square { cells } if cells >= 2 => {
@@ -296,7 +297,7 @@ pub fn run_align(
     let mut summary = system_summary(vertices, ordering, s, &steps, steady);
     summary.extend(json_object(json!({
         "plan": format!("{plan:?}"),
-        "backtrack": backtrack,
+        "backtrack": backtrack.unwrap_or(nervi_alignment::Alignment::BACKTRACK),
         "factorization_ms": factorization_ms,
         "alignment_mean_deg_after_step_1": first,
         "alignment_mean_deg": m.get("alignment_mean_deg"),

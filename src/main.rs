@@ -158,9 +158,10 @@ enum Bench {
         /// auto, amd or nested_dissection.
         #[arg(long, default_value = "auto")]
         ordering: String,
-        /// Try half a rejected step before raising ε (`[solver] backtrack`).
+        /// Raise ε after a rejected trial without trying half the step first
+        /// (`[solver] backtrack = false`; the alignment backtracks by default).
         #[arg(long)]
-        backtrack: bool,
+        no_backtrack: bool,
         /// Run the whole bench this many times (fresh solver each) and end with the
         /// minimum, median and maximum of the runs' mean steps: this machine's speed drifts.
         #[arg(long, default_value_t = 1)]
@@ -311,7 +312,7 @@ fn run(cli: Cli) -> Result<(), String> {
                     cells,
                     iterations,
                     ordering,
-                    backtrack,
+                    no_backtrack,
                     repeat,
                 },
         } => {
@@ -326,6 +327,7 @@ fn run(cli: Cli) -> Result<(), String> {
             }
             let mut summaries = Vec::new();
             for _ in 0..repeat {
+                let backtrack = no_backtrack.then_some(false);
                 nervi::bench::run_align(plan, iterations, ordering, backtrack, |v| {
                     println!("{v}");
                     if v["summary"] == true {

@@ -145,7 +145,8 @@ pub struct SolverSpec {
     pub step_control: Option<bool>,
     /// Trials per step of the step control (a rejected trial is solved again with a larger ε).
     pub max_trials: Option<usize>,
-    /// Try half a rejected step before raising ε (default off).
+    /// Try half a rejected step before raising ε (default: as the constraints ask; the
+    /// alignment does).
     pub backtrack: Option<bool>,
     /// Largest move of a vertex coordinate per step, in mean edge lengths.
     pub trust_radius: Option<f64>,
@@ -665,9 +666,7 @@ fn settings(s: &SolverSpec) -> Result<SolverSettings, String> {
     if let Some(f) = s.freeze_positions {
         out.freeze_positions = f;
     }
-    if let Some(b) = s.backtrack {
-        out.backtrack = b;
-    }
+    out.backtrack = s.backtrack;
     if let Some(o) = &s.ordering {
         out.ordering = parse_ordering(o)?;
     }

@@ -127,7 +127,9 @@ fn pipeline(name: &str, edge: &str, extra: &[&str]) -> serde_json::Value {
 /// With a free boundary the quad lattice crosses the bulb's base at the aligned directions'
 /// angle; its post-optimization still meets the criteria (the elliptic dome's and the
 /// free-edge roof's do not: after 10 steps their worst faces are 10.8 % and 27.8 % off planar,
-/// the mean 0.35 % and 0.56 %; with the default band both meet them by step 5).
+/// the mean 0.35 % and 0.56 %; with the default band both meet them by step 5). At 1.2 m the
+/// lattice loses a row along the bulging equator there: the remesh patches the faces that cut
+/// across it (without, it was refused as 0.7 edge lengths off the surface).
 #[test]
 fn pipeline_with_a_free_boundary_on_the_bulb() {
     let r = pipeline("bulb", "1.2", &["--band", "free"]);
@@ -142,7 +144,7 @@ fn pipeline_with_a_free_boundary_on_the_bulb() {
 fn pipeline_meets_the_thesis_criteria_on_the_bundled_roofs() {
     for name in ["elliptic_dome", "free_edge", "bulb"] {
         let r = pipeline(name, "1.2", &[]);
-        // The automatic band: 1.76, 1.55 and 2 edge lengths on these roofs at 1.2 m.
+        // The automatic band: 1.76, 1.54 and 2 edge lengths on these roofs at 1.2 m.
         let band = r["remesh"]["band"].as_f64().unwrap();
         assert!(
             (nervi_remesh::band::AUTO_MIN..=nervi_remesh::band::AUTO_MAX).contains(&band),

@@ -86,6 +86,11 @@ impl Constraint for Alignment {
     const DESCRIPTION: &'static str = "principal stress and principal curvature directions agree \
          (thesis ch. 4); with equilibrium, on triangle meshes";
     const SCENE_KEYS: &'static [&'static str] = &["tangential_weight"];
+    // A third of the steps at 2k vertices overshoot by a merit ratio of 1.2–2.4; half of
+    // such a step is taken without a second factorization (69 against 91–95 ms per step),
+    // and the bulb keeps its bulge (without: 16 of 20 factorizations in the first two steps,
+    // ε up to 0.7, and an aligned shape pulled in to a height field).
+    const BACKTRACK: bool = true;
     const METRICS: &'static [&'static str] = &[
         "alignment_mean_deg",
         "alignment_p95_deg",

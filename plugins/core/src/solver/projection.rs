@@ -512,6 +512,9 @@ impl GuidedProjection {
         let mut accepted: Option<(Evaluation, f64)> = None;
         let mut step_size = 0.0;
         let max_trials = settings.max_trials.max(1);
+        let backtrack = settings
+            .backtrack
+            .unwrap_or_else(|| terms.iter().any(|t| t.term.backtracks()));
         // The merit ratio of a full step whose half was accepted.
         let mut full_ratio = None;
         while trials.len() < max_trials {
@@ -560,7 +563,7 @@ impl GuidedProjection {
             trials.push(outcome.record(self.damping.epsilon(), clipped, false));
             if !outcome.ok
                 && settings.step_control
-                && settings.backtrack
+                && backtrack
                 && outcome.merit.is_finite()
                 && !clipped
             {

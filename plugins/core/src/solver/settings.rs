@@ -41,9 +41,11 @@ pub struct SolverSettings {
     /// the raised ε.
     pub max_trials: usize,
     /// Before ε grows after a rejected trial, try half the step on the same factorization
-    /// (see `projection.rs`). Off by default: it changes the path of every plugin's solve, and
-    /// the bundled Michell trusses and the L-shaped gridshell then miss their checks.
-    pub backtrack: bool,
+    /// (see `projection.rs`). `None` (the default): as the design's terms ask
+    /// ([`Constraint::BACKTRACK`](super::Constraint::BACKTRACK): the alignment does). Not on
+    /// for every design: it changes the path of every plugin's solve, and the bundled Michell
+    /// trusses and the L-shaped gridshell then miss their checks.
+    pub backtrack: Option<bool>,
     /// Regularizing energies (fairness) keep their weight while the RMS of the constraint
     /// rows is above this (dimensionless: 0.01 is 1 % of an edge length or of the mean load)
     /// and fade in proportion below it …
@@ -68,7 +70,7 @@ impl Default for SolverSettings {
             freeze_positions: false,
             step_control: true,
             max_trials: 8,
-            backtrack: false,
+            backtrack: None,
             trust_radius: 1.0,
             energy_fade_residual: 0.01,
             energy_floor: 0.03,

@@ -131,6 +131,13 @@ pub trait Constraint: Component<Mutability = bevy_ecs::component::Mutable> + Def
     /// weight.
     const REGULARIZER: bool = false;
 
+    /// A design with this term backtracks unless its settings say otherwise
+    /// ([`SolverSettings::backtrack`](super::SolverSettings::backtrack) `None`): before ε
+    /// grows after a rejected trial, half the step is tried on the same factorization. For
+    /// terms whose Gauss–Newton steps often overshoot by a merit ratio of 1–3, where a
+    /// rejection would cost a factorization.
+    const BACKTRACK: bool = false;
+
     fn weight(&self) -> f64;
 
     fn set_weight(&mut self, weight: f64);
@@ -229,6 +236,8 @@ pub trait DynTerm: Send + Sync {
     fn begin_step(&self, design: &DesignRef, x: &Vars) -> bool;
     fn rows(&self, design: &DesignRef, x: &Vars, out: &mut Rows);
     fn metrics(&self, design: &DesignRef, x: &Vars, out: &mut Metrics);
+    /// [`Constraint::BACKTRACK`].
+    fn backtracks(&self) -> bool;
 }
 
 impl<T: Constraint> DynTerm for T {
@@ -255,6 +264,9 @@ impl<T: Constraint> DynTerm for T {
     }
     fn rows(&self, d: &DesignRef, x: &Vars, out: &mut Rows) {
         Constraint::rows(self, d, x, out)
+    }
+    fn backtracks(&self) -> bool {
+        T::BACKTRACK
     }
     fn metrics(&self, d: &DesignRef, x: &Vars, out: &mut Metrics) {
         Constraint::metrics(self, d, x, out)

@@ -94,13 +94,31 @@ impl Constraint for Atan {
     }
 }
 
+/// [`Atan`], asking for backtracking ([`Constraint::BACKTRACK`]).
+#[derive(Component, Default)]
+struct AtanBacktracking;
+
+impl Constraint for AtanBacktracking {
+    const NAME: &'static str = "atan_backtracking";
+    const DESCRIPTION: &'static str = "test term";
+    const BACKTRACK: bool = true;
+    fn weight(&self) -> f64 {
+        1.0
+    }
+    fn set_weight(&mut self, _: f64) {}
+    fn rows(&self, d: &DesignRef, x: &Vars, out: &mut Rows) {
+        Constraint::rows(&Atan, d, x, out);
+    }
+}
+
 fn app() -> App {
     let mut app = App::new();
     app.add_plugins(crate::NerviCorePlugin)
         .add_constraint::<PinX>()
         .add_constraint::<EdgeLength>()
         .add_constraint::<Degenerate>()
-        .add_constraint::<Atan>();
+        .add_constraint::<Atan>()
+        .add_constraint::<AtanBacktracking>();
     app
 }
 
@@ -166,7 +184,7 @@ fn backtracking_takes_half_a_rejected_step_without_a_new_factorization() {
         let (mut app, e) = atan_design(
             1.5,
             SolverSettings {
-                backtrack,
+                backtrack: Some(backtrack),
                 trust_radius: 0.0,
                 ..Default::default()
             },
@@ -194,6 +212,35 @@ fn backtracking_takes_half_a_rejected_step_without_a_new_factorization() {
     assert!(factorizations >= 2, "{trials:?}");
     assert!(trials.iter().all(|t| !t.halved), "{trials:?}");
     assert!(x.atan().abs() < 1.5f64.atan(), "x = {x}");
+}
+
+/// `backtrack: None` follows the terms: a design with a term whose `BACKTRACK` is set takes
+/// the half step on one factorization; with only `Atan` it does not; `Some(false)` overrides.
+#[test]
+fn a_term_asking_for_backtracking_turns_it_on_unless_the_settings_say_otherwise() {
+    let half_step = |swap: bool, backtrack: Option<bool>| {
+        let settings = SolverSettings {
+            backtrack,
+            trust_radius: 0.0,
+            ..Default::default()
+        };
+        let (mut app, e) = atan_design(1.5, settings);
+        if swap {
+            app.world_mut()
+                .entity_mut(e)
+                .remove::<Atan>()
+                .insert(AtanBacktracking);
+        }
+        step_design(app.world_mut(), e).unwrap();
+        let s = app.world().get::<SolverStats>(e).unwrap();
+        let trials = &s.history.back().unwrap().trials;
+        assert_eq!(s.terms.len(), 1, "{:?}", s.terms);
+        trials.iter().any(|t| t.halved && t.accepted)
+    };
+    assert!(half_step(true, None));
+    assert!(!half_step(false, None));
+    assert!(!half_step(true, Some(false)));
+    assert!(half_step(false, Some(true)));
 }
 
 #[test]
