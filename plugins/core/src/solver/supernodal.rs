@@ -707,11 +707,13 @@ impl Schedule {
                     Par::Seq,
                 );
             }
+            let rows = &scratch.rows[..m];
             for jj in 0..mid {
-                let col = (scratch.rows[jj] - cols.start) * s_nrows;
-                let block = &scratch.block[jj * m..(jj + 1) * m];
-                for ii in jj..m {
-                    ls[col + scratch.rows[ii]] -= block[ii];
+                // Column rows[jj] of s, within `cols`; rows below it in the same column.
+                let column = &mut ls[(rows[jj] - cols.start) * s_nrows..][..s_nrows];
+                let block = &scratch.block[jj * m + jj..(jj + 1) * m];
+                for (&r, &b) in rows[jj..].iter().zip(block) {
+                    column[r] -= b;
                 }
             }
         }
