@@ -119,6 +119,9 @@ fn supervariables(g: &Graph) -> (Graph, Vec<Vec<usize>>) {
     (Graph { ptr, adj, weight }, members)
 }
 
+/// Serializes the calls into METIS (see [`metis_order`]).
+static METIS_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// METIS's nested-dissection order of the quotient graph's nodes (node weights = members),
 /// as `fwd[new] = old`. `None` if METIS reports an error.
 fn metis_order(g: &Graph) -> Option<Vec<usize>> {
@@ -137,6 +140,10 @@ fn metis_order(g: &Graph) -> Option<Vec<usize>> {
     unsafe { metis_sys::METIS_SetDefaultOptions(options.as_mut_ptr()) };
     options[metis_sys::moptions_et_METIS_OPTION_NUMBERING as usize] = 0;
     let (mut perm, mut iperm) = (vec![0 as idx_t; n], vec![0 as idx_t; n]);
+    // METIS draws its random numbers from one global generator, reseeded at every call: two
+    // calls at once (tests in one process, designs analysed side by side) interleave its
+    // draws, and the order, so the factor's structure, changed from run to run.
+    let _one_at_a_time = METIS_LOCK.lock().unwrap_or_else(|e| e.into_inner());
     // SAFETY: a valid CSR graph (sorted, symmetric, no self loops, 0-based) of n nodes with n
     // weights, and output arrays of n entries, as METIS_NodeND requires.
     let status = unsafe {
@@ -265,10 +272,8 @@ mod tests {
     use super::super::normal::{NormalPattern, RowPattern};
     use super::*;
 
-    #[test]
-    fn grid_dissection_is_a_permutation_with_separator_last() {
-        // 5-point Laplacian-like pattern on a 30×30 grid.
-        let m = 30;
+    /// 5-point Laplacian-like pattern on an m × m grid.
+    fn grid(m: usize) -> NormalPattern {
         let mut rows = RowPattern::default();
         for j in 0..m {
             for i in 0..m {
@@ -283,7 +288,13 @@ mod tests {
                 }
             }
         }
-        let p = NormalPattern::new(m * m, &rows);
+        NormalPattern::new(m * m, &rows)
+    }
+
+    #[test]
+    fn grid_dissection_is_a_permutation_with_separator_last() {
+        let m = 30;
+        let p = grid(m);
         let (fwd, inv) = local_first(&p, &vec![false; m * m]).unwrap();
         let mut seen = vec![false; m * m];
         for &v in &fwd {
@@ -302,5 +313,32 @@ mod tests {
             .max()
             .unwrap();
         assert!(spread >= m / 2, "separator should cut across the grid");
+    }
+
+    /// The order does not depend on what else runs: METIS's one random generator, shared by
+    /// calls on several threads, had made it change from run to run (half of the runs of
+    /// this crate's tests under load).
+    #[test]
+    fn concurrent_orderings_are_the_order_of_a_lone_one() {
+        let m = 60;
+        let p = grid(m);
+        let local = vec![false; m * m];
+        let alone = local_first(&p, &local).unwrap();
+        std::thread::scope(|scope| {
+            let runs: Vec<_> = (0..4)
+                .map(|_| {
+                    scope.spawn(|| {
+                        (0..4)
+                            .map(|_| local_first(&p, &local).unwrap())
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            for run in runs {
+                for order in run.join().unwrap() {
+                    assert!(order == alone, "a concurrent ordering differs");
+                }
+            }
+        });
     }
 }
