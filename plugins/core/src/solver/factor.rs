@@ -414,7 +414,9 @@ mod tests {
 
     #[test]
     fn parallel_supernodal_factor_solves_and_matches_the_sequential_one_bit_for_bit() {
-        let (p, vals, b) = grid_rows(40);
+        // Large enough for faer's parallel dense kernels in the top supernodes (at 40 × 40
+        // nodes a parallel solve that split its sums by thread still passed).
+        let (p, vals, b) = grid_rows(150);
         let mut solutions = Vec::new();
         for parallel in [true, false] {
             let mut f = Factor::analyse(&p, Ordering::NestedDissection, parallel).unwrap();
@@ -428,18 +430,19 @@ mod tests {
             }
             let (y, err) = solve_and_residual(&mut f, &p, &vals, &b);
             assert!(err < 1e-10, "parallel {parallel}: residual {err}");
-            // The tree-parallel solve gives faer's own supernodal solve, bit for bit.
+            // The tree-parallel solve gives faer's own sequential supernodal solve, bit for bit.
             let mut by_faer = b.clone();
             LltRef::new(&f.symbolic, &f.values).solve_in_place_with_conj(
                 Conj::No,
                 MatMut::from_column_major_slice_mut(&mut by_faer, p.n, 1),
-                f.par,
+                Par::Seq,
                 MemStack::new(&mut f.mem),
             );
             assert_eq!(y, by_faer, "parallel {parallel}");
-            solutions.push(y);
+            solutions.push((y, f.values.clone()));
         }
-        assert_eq!(solutions[0], solutions[1]);
+        assert!(solutions[0].1 == solutions[1].1, "the factors differ");
+        assert!(solutions[0].0 == solutions[1].0, "the solutions differ");
     }
 
     #[test]

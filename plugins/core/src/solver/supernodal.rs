@@ -426,7 +426,10 @@ impl Schedule {
     /// its terms, are those of faer's supernodal solve (the same bits), but the tree's
     /// subtrees run in parallel: forward, a supernode first subtracts its descendants'
     /// products (in ascending order, as faer's loop applies them) and leaves its own in
-    /// `products`; backward, parents go first.
+    /// `products`; backward, parents go first. The dense kernels stay sequential even above
+    /// the cut: faer's parallel triangular solve and matrix–vector product split their sums
+    /// by thread, and the solution (so every trajectory) would then depend on the number of
+    /// cores; for one right-hand side they gain little.
     pub fn solve(
         &self,
         sym: &SymbolicSupernodalCholesky<usize>,
@@ -458,7 +461,7 @@ impl Schedule {
             let (top, bot) = lmat.split_at_row(end - start);
             (start..end, pattern, top, bot)
         };
-        let forward: &Visit = &|s, pool, _| {
+        let forward: &Visit = &|s, _, _| {
             let (cols, pattern, top, bot) = blocks(s);
             // SAFETY: s's entries of x and of the products are s's alone; the descendants'
             // products are finished.
@@ -472,7 +475,7 @@ impl Schedule {
                 }
             }
             let mut xs = MatMut::from_column_major_slice_mut(xs, cols.len(), 1);
-            solve_lower_triangular_in_place_with_conj(top, Conj::No, xs.as_mut(), kernel_par(pool));
+            solve_lower_triangular_in_place_with_conj(top, Conj::No, xs.as_mut(), Par::Seq);
             let ps = unsafe { shared_p.slice_mut(self.product_ptr[s]..self.product_ptr[s + 1]) };
             matmul_with_conj(
                 MatMut::from_column_major_slice_mut(ps, pattern.len(), 1),
@@ -482,11 +485,11 @@ impl Schedule {
                 xs.as_ref(),
                 Conj::No,
                 1.0,
-                kernel_par(pool),
+                Par::Seq,
             );
             Ok(())
         };
-        let backward: &Visit = &|s, pool, scratch| {
+        let backward: &Visit = &|s, _, scratch| {
             let (cols, pattern, top, bot) = blocks(s);
             // SAFETY: the rows of s's pattern belong to its ancestors, finished before it.
             scratch.block.clear();
@@ -506,13 +509,13 @@ impl Schedule {
                 MatRef::from_column_major_slice(&scratch.block, pattern.len(), 1),
                 Conj::No,
                 -1.0,
-                kernel_par(pool),
+                Par::Seq,
             );
             solve_upper_triangular_in_place_with_conj(
                 top.transpose(),
                 Conj::Yes,
                 xs.as_mut(),
-                kernel_par(pool),
+                Par::Seq,
             );
             Ok(())
         };
