@@ -87,9 +87,10 @@ impl Constraint for Alignment {
          (thesis ch. 4); with equilibrium, on triangle meshes";
     const SCENE_KEYS: &'static [&'static str] = &["tangential_weight"];
     // A third of the steps at 2k vertices overshoot by a merit ratio of 1.2–2.4; half of
-    // such a step is taken without a second factorization (69 against 91–95 ms per step),
-    // and the bulb keeps its bulge (without: 16 of 20 factorizations in the first two steps,
-    // ε up to 0.7, and an aligned shape pulled in to a height field).
+    // such a step is taken without a second factorization (`nervi bench align`: 10 against
+    // 15 factorizations in 10 steps, 73–80 against 104–108 ms per step), and the bulb keeps
+    // its bulge (without: 16 factorizations in the first two steps, ε up to 0.7, and an
+    // aligned shape pulled in to a height field).
     const BACKTRACK: bool = true;
     const METRICS: &'static [&'static str] = &[
         "alignment_mean_deg",

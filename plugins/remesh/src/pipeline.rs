@@ -304,7 +304,7 @@ pub fn remesh_with_progress(
     let data = MeshData::new(ex.positions.clone(), &ex.faces)?;
     let data = relax(data, &ex, &surface, s.relax, Some(&field_at), None);
     let mut data = lift_worst_corners(data, &surface, h);
-    balance_sag(&mut data, &tree, &ex.corner);
+    balance_sag(&mut data, &tree);
     let supports = carry_supports(&data, &ex, &w, &surface, supports);
     progress(RemeshStage::Metrics);
     let field_dirs: Vec<DVec3> = (0..wm.n_faces()).map(|f| field.direction(f)).collect();

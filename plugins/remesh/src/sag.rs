@@ -9,9 +9,9 @@ use crate::closest::TriangleTree;
 use glam::DVec3;
 use nervi_core::mesh::MeshData;
 
-/// Moves the interior vertices of `data` (boundary and `fixed` ones stay) along the normal
-/// of `surface` by half the mean signed sag of their faces' centroids.
-pub fn balance_sag(data: &mut MeshData, surface: &TriangleTree, fixed: &[bool]) {
+/// Moves the interior vertices of `data` (boundary vertices stay on the boundary) along the
+/// normal of `surface` by half the mean signed sag of their faces' centroids.
+pub fn balance_sag(data: &mut MeshData, surface: &TriangleTree) {
     let (m, p) = (&data.mesh, &data.positions);
     // A centroid's signed offset from the surface, along the normal of its nearest triangle
     // (all triangles of the surface are oriented alike).
@@ -26,8 +26,7 @@ pub fn balance_sag(data: &mut MeshData, surface: &TriangleTree, fixed: &[bool]) 
     let moves: Vec<DVec3> = (0..m.n_vertices())
         .map(|v| {
             let faces = m.vertex_faces(v);
-            if fixed.get(v).copied().unwrap_or(false) || m.is_boundary_vertex(v) || faces.is_empty()
-            {
+            if m.is_boundary_vertex(v) || faces.is_empty() {
                 return DVec3::ZERO;
             }
             let mean = faces.iter().map(|&f| sag[f]).sum::<f64>() / faces.len() as f64;
@@ -45,7 +44,7 @@ pub fn balance_sag(data: &mut MeshData, surface: &TriangleTree, fixed: &[bool]) 
 mod tests {
     use super::*;
     use crate::metrics::{hausdorff, triangles};
-    use nervi_core::mesh::primitives::quad_grid;
+    use nervi_core::mesh::primitives::{quad_grid, triangulate_quads};
 
     /// A quad grid on a sphere of radius R (vertices on it, by central projection of a flat
     /// grid): every centroid sags inside; after the balance the deviation is about halved.
@@ -57,8 +56,7 @@ mod tests {
             d.normalize() * r
         };
         // The reference: a fine triangulation of the same cap.
-        let fine = nervi_core::mesh::primitives::triangulate_quads(&quad_grid(120, 120, 8.0, 8.0));
-        let mut fine = fine;
+        let mut fine = triangulate_quads(&quad_grid(120, 120, 8.0, 8.0));
         fine.positions.iter_mut().for_each(|p| *p = on_sphere(*p));
         let tree = TriangleTree::from_soup(triangles(&fine.mesh, &fine.positions));
         let mut coarse = quad_grid(8, 8, 8.0, 8.0);
@@ -83,8 +81,7 @@ mod tests {
             faces.chain(vertices).fold(0.0, f64::max)
         };
         let inside_before = deviation(&coarse.positions);
-        let fixed = vec![false; coarse.positions.len()];
-        balance_sag(&mut coarse, &tree, &fixed);
+        balance_sag(&mut coarse, &tree);
         // Interior vertices now lie outside the sphere and face centres inside, each about
         // half as far as the centres were.
         let inside_after = deviation(&coarse.positions);
