@@ -202,8 +202,9 @@ impl SharedValues {
     }
 }
 
-/// The dense kernels' parallelism at a supernode: all threads above the cut (given the
-/// scratch pool), one inside a subtree.
+/// The factorization's dense kernels at a supernode: all threads above the cut (given the
+/// scratch pool), one inside a subtree. (faer's parallel Cholesky and triangular solve give
+/// the sequential bits there; the solve's kernels do not, so it keeps them sequential.)
 fn kernel_par(pool: Option<&Workspace>) -> Par {
     if pool.is_some() {
         Par::rayon(0)
